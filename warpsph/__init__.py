@@ -1,0 +1,20 @@
+"""warpsph: SPH for elastic structures on NVIDIA Warp (CPU and CUDA).
+
+Python API::
+
+    import warpsph
+    case = warpsph.load_case("cases/beam.toml", {"geometry.resolution": 6})
+    result = warpsph.run(case, device="cpu", out="beam.h5")
+    print(result.summary)
+"""
+
+__version__ = "0.1.0"
+
+import warp as _wp  # noqa: E402
+
+_wp.config.quiet = True
+
+from .case import CaseError, load_case  # noqa: E402
+from .runner import run  # noqa: E402
+
+__all__ = ["CaseError", "load_case", "run", "__version__"]

@@ -1,0 +1,229 @@
+"""Case files: TOML, validated against a schema, with ``--set section.key=value`` overrides
+and an explicit hook file for formulas (a few lines of Python next to the case).
+
+Every problem found is reported at once in a :class:`CaseError`; unknown keys are rejected
+with the nearest valid name.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import importlib.util
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from .schemes import MUSCL_OPTIONS
+
+
+class CaseError(ValueError):
+    """A case that cannot be run; ``problems`` lists every reason, one line each."""
+
+    def __init__(self, problems):
+        self.problems = [problems] if isinstance(problems, str) else list(problems)
+        super().__init__("; ".join(self.problems))
+
+
+@dataclass(frozen=True)
+class Key:
+    type: type | tuple
+    default: Any = None  # None: required
+    check: Callable[[Any], bool] | None = None
+    rule: str = ""  # what check demands, for the message
+    doc: str = ""
+
+
+def _pos(v):
+    return v > 0
+
+
+def _nonneg(v):
+    return v >= 0
+
+
+COMMON = {
+    "case": {
+        "name": Key(str, "case", doc="run name"),
+        "scene": Key(str, doc="scene builder: beam"),
+        "hooks": Key(str, "", doc="Python file (relative to the case) with the formula functions"),
+    },
+    "time": {
+        "end": Key(float, check=_pos, rule="> 0", doc="simulated time [s]"),
+        "dt": Key(float, 0.0, _nonneg, ">= 0", "fixed time step [s]; 0 = acoustic CFL"),
+        "probe_interval": Key(float, 1.0e-5, _pos, "> 0", "probe sampling interval [s]"),
+        "snapshot_interval": Key(float, 0.0, _nonneg, ">= 0", "snapshot interval [s]; 0 = first and last only"),
+        "progress_interval": Key(float, 5.0, _pos, "> 0", "wall seconds between progress lines"),
+    },
+    "solver": {
+        "scheme": Key(str, "delta", lambda v: v in MUSCL_OPTIONS, "one of " + ", ".join(MUSCL_OPTIONS)),
+        "muscl": Key(str, "none", doc="MUSCL option: none | pu (riemann_p) | test1, test2 (riemann_sigma)"),
+        "alpha": Key(float, 0.5, _nonneg, ">= 0", "delta-SPH artificial viscosity"),
+        "delta": Key(float, 0.1, _nonneg, ">= 0", "delta-SPH density diffusion"),
+        "cfl": Key(float, 0.3, lambda v: 0 < v <= 1.0, "in (0, 1]", "Courant number on c_l + |U|"),
+        "h_over_dx": Key(float, 1.5, lambda v: 1.0 <= v <= 3.0, "in [1, 3]", "smoothing length / spacing"),
+    },
+}
+
+
+@dataclass
+class Case:
+    data: dict
+    path: Path | None
+    text: str
+    schema: dict
+
+    def __getitem__(self, dotted: str):
+        sec, key = dotted.split(".", 1)
+        return self.data[sec][key]
+
+    def hook(self, dotted: str) -> Callable:
+        """The function named by key ``dotted`` in the case's hooks file."""
+        name = self[dotted]
+        hooks = self.data["case"]["hooks"]
+        if not hooks:
+            raise CaseError(f"{dotted} = {name!r} needs case.hooks (a Python file)")
+        base = self.path.parent if self.path else Path.cwd()
+        file = (base / hooks).resolve()
+        if not file.is_file():
+            raise CaseError(f"case.hooks: file not found: {file}")
+        spec = importlib.util.spec_from_file_location(f"warpsph_hooks_{file.stem}", file)
+        module = importlib.util.module_from_spec(spec)
+        try:
+            spec.loader.exec_module(module)
+        except Exception as exc:  # a user's file: report, do not trace back
+            raise CaseError(f"case.hooks: {file.name} failed to load: {exc}") from exc
+        fn = getattr(module, name, None)
+        if not callable(fn):
+            raise CaseError(f"{dotted}: {file.name} has no function {name!r}")
+        return fn
+
+
+def parse_value(text: str):
+    """A TOML literal (``1e-3``, ``true``, ``"x"``, ``[1, 2]``); a bare word is a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _nearest(name, options):
+    m = difflib.get_close_matches(name, list(options), n=1, cutoff=0.5)
+    return f" (did you mean {m[0]!r}?)" if m else ""
+
+
+def _coerce(value, key: Key):
+    want = key.type
+    if want is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if want is int and isinstance(value, float) and value.is_integer():
+        return int(value)
+    if isinstance(value, bool) and want is not bool:
+        raise TypeError
+    if not isinstance(value, want):
+        raise TypeError
+    if want is float and not math.isfinite(value):
+        raise TypeError
+    return value
+
+
+def _typename(t):
+    return {float: "a number", int: "an integer", str: "a string", bool: "true or false"}.get(t, str(t))
+
+
+def validate(raw: dict, overrides: dict | None = None, path: Path | None = None, text: str = "") -> Case:
+    from .scenes import SCENES
+
+    problems = []
+    data = copy.deepcopy(raw)
+    for dotted, value in (overrides or {}).items():
+        if "." not in dotted:
+            problems.append(f"--set {dotted}: expected section.key=value")
+            continue
+        sec, key = dotted.split(".", 1)
+        data.setdefault(sec, {})
+        if not isinstance(data[sec], dict):
+            problems.append(f"--set {dotted}: [{sec}] is not a section")
+            continue
+        data[sec][key] = value
+
+    scene = data.get("case", {}).get("scene") if isinstance(data.get("case"), dict) else None
+    schema = dict(COMMON)
+    if scene is None:
+        problems.append("case.scene is missing (choose one of " + ", ".join(SCENES) + ")")
+    elif scene not in SCENES:
+        problems.append(f"case.scene: unknown scene {scene!r}{_nearest(str(scene), SCENES)}; choose one of {', '.join(SCENES)}")
+    else:
+        schema.update(SCENES[scene].schema)
+
+    out = {}
+    for sec in data:
+        if sec not in schema:
+            problems.append(f"unknown section [{sec}]{_nearest(sec, schema)}")
+        elif not isinstance(data[sec], dict):
+            problems.append(f"[{sec}] must be a table")
+    for sec, keys in schema.items():
+        given = data.get(sec, {}) if isinstance(data.get(sec, {}), dict) else {}
+        out[sec] = {}
+        for k in given:
+            if k not in keys:
+                problems.append(f"unknown key {sec}.{k}{_nearest(k, keys)}")
+        for k, spec in keys.items():
+            if k not in given:
+                if spec.default is None:
+                    problems.append(f"{sec}.{k} is required ({spec.doc})" if spec.doc else f"{sec}.{k} is required")
+                else:
+                    out[sec][k] = spec.default
+                continue
+            try:
+                v = _coerce(given[k], spec)
+            except TypeError:
+                problems.append(f"{sec}.{k} must be {_typename(spec.type)}, got {given[k]!r}")
+                continue
+            if spec.check is not None and not spec.check(v):
+                problems.append(f"{sec}.{k} = {v!r}: must be {spec.rule}")
+                continue
+            out[sec][k] = v
+
+    if not problems:
+        s = out["solver"]
+        if s["muscl"] not in MUSCL_OPTIONS[s["scheme"]]:
+            problems.append(f"solver.muscl = {s['muscl']!r} is not available for scheme {s['scheme']!r}; "
+                            f"choose one of {', '.join(MUSCL_OPTIONS[s['scheme']])}")
+        if out["time"]["probe_interval"] > out["time"]["end"]:
+            problems.append("time.probe_interval is longer than time.end")
+        problems += SCENES[scene].check(out)
+    if problems:
+        raise CaseError(problems)
+    if overrides:
+        text = text + "\n# --set overrides\n" + "\n".join(f"# {k} = {v!r}" for k, v in overrides.items())
+    return Case(out, path, text, schema)
+
+
+def load_case(path, overrides: dict | None = None) -> Case:
+    """Read, override and validate a case file."""
+    path = Path(path)
+    if not path.is_file():
+        raise CaseError(f"case file not found: {path}")
+    text = path.read_text()
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"{path.name}: malformed TOML: {exc}") from exc
+    return validate(raw, overrides, path, text)
+
+
+def parse_overrides(items) -> dict:
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise CaseError(f"--set {item}: expected section.key=value")
+        k, v = item.split("=", 1)
+        out[k.strip()] = parse_value(v.strip())
+    return out

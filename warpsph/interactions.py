@@ -1,0 +1,74 @@
+"""The second pair loop: rates of density, velocity and stress for every real particle.
+
+One skeleton for every scheme: the per-pair physics is the scheme's flux ``@wp.func``
+(`schemes.py`), inlined at kernel-build time through ``wp.static``. After the loop the
+stress rates follow from grad U: eq. 30 (computed in the renormalisation pass) for plain,
+delta and Riemann-p, or eq. 45 (accumulated here from the interface velocities) for
+Riemann-sigma.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import warp as wp
+
+from .fields import Fields, PairParams
+from .model import FREE
+from .smoothing import smoothing_funcs
+from .stress import deviatoric_rate, volumetric_rate
+
+
+@functools.cache
+def rates_kernel(scheme, dim: int = 2):
+    _, F = smoothing_funcs(dim)
+    flux = scheme.flux
+    faces = scheme.grad_v_from_faces
+
+    @wp.kernel(module="unique")
+    def rates(
+        grid: wp.uint64,
+        f: Fields,
+        prm: PairParams,
+        kind: wp.array(dtype=wp.int32),
+        body_force: wp.vec2,
+        drho: wp.array(dtype=float),
+        dv: wp.array(dtype=wp.vec2),
+        dS: wp.array(dtype=wp.mat22),
+        dp: wp.array(dtype=float),
+    ):
+        i = wp.tid()
+        xi = f.x[i]
+        vi = f.v[i]
+        Li = f.L[i]
+        acc_rho = float(0.0)
+        acc = wp.vec2()
+        gv = wp.mat22()
+        for j in wp.hash_grid_query(grid, wp.vec3(xi[0], xi[1], 0.0), prm.radius):
+            x_ji = f.x[j] - xi
+            r = wp.length(x_ji)
+            if j != i and r < prm.radius and f.mass[j] > 0.0:
+                Vj = f.mass[j] / f.rho[j]
+                gW = -F(r, prm.h) * x_ji
+                fl = wp.static(flux)(i, j, x_ji, r, gW, Vj, f, prm)
+                acc_rho += fl.drho
+                acc += fl.acc
+                if wp.static(faces):
+                    gv += wp.outer(2.0 * (fl.face_v - vi), Li * gW) * Vj
+        if wp.static(not faces):
+            gv = f.grad_v[i]
+        m = f.materials[f.material[i]]
+        if kind[i] == FREE:
+            acc += body_force
+        drho[i] = acc_rho
+        dv[i] = acc
+        dS[i] = deviatoric_rate(gv, f.S[i], m.shear)
+        dp[i] = volumetric_rate(gv, m.bulk)
+
+    return rates
+
+
+def launch_rates(scheme, grid, fields: Fields, prm: PairParams, kind, body_force, rates, n: int, device):
+    wp.launch(rates_kernel(scheme), dim=n,
+              inputs=[grid.id, fields, prm, kind, wp.vec2(*body_force), rates.drho, rates.dv, rates.dS, rates.dp],
+              device=device)

@@ -1,0 +1,239 @@
+"""Static model data and time-varying state of a simulation (2D plane strain).
+
+Particles are stored in one set of arrays of length ``n_total = n_real + ghost_capacity``:
+indices ``[0, n_real)`` are real particles, ``[n_real, n_total)`` are ghost slots that the
+boundary kernels refill from their source particles before every evaluation of the rates.
+Unused ghost slots carry zero mass and are parked far from the domain.
+
+Units are SI throughout (m, s, kg, Pa); "per metre of width" is implied in 2D.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+# particle kinds
+FREE = 0  #: integrated normally
+PRESCRIBED = 1  #: position and velocity follow ``Model.v_prescribed``; rho and stress evolve
+GHOST = 2  #: mirror image of a real particle, refilled every evaluation
+
+
+@wp.struct
+class MaterialProps:
+    """Per-material constants, indexed by ``Model.material``."""
+
+    rho0: float  #: reference density [kg/m^3]
+    c0: float  #: equation-of-state sound speed, p = c0^2 (rho - rho0) [m/s]
+    bulk: float  #: bulk modulus K = lambda + 2G/3 [Pa]
+    shear: float  #: shear modulus G [Pa]
+    cl: float  #: longitudinal wave speed sqrt((lambda + 2G)/rho0) [m/s]
+    ct: float  #: transverse wave speed sqrt(G/rho0) [m/s]
+    fluid: int  #: 1 for an inviscid fluid (sigma = -p I), 0 for an elastic solid
+
+
+@dataclass(frozen=True)
+class Material:
+    """A linear elastic solid (``shear > 0``) or an inviscid weakly-compressible fluid."""
+
+    name: str
+    density: float
+    youngs_modulus: float = 0.0
+    poisson_ratio: float = 0.0
+    sound_speed: float = 0.0  # fluids only
+    fluid: bool = False
+
+    @property
+    def lame(self) -> tuple[float, float]:
+        """(lambda, G) from eq. 7."""
+        E, nu = self.youngs_modulus, self.poisson_ratio
+        return E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+
+    @property
+    def bulk(self) -> float:
+        if self.fluid:
+            return self.density * self.sound_speed**2
+        lam, G = self.lame
+        return lam + 2.0 * G / 3.0
+
+    @property
+    def shear(self) -> float:
+        return 0.0 if self.fluid else self.lame[1]
+
+    @property
+    def c0(self) -> float:
+        """EOS sound speed: reproduces the bulk modulus, rho0 c0^2 = K (SPEC section 2)."""
+        return self.sound_speed if self.fluid else math.sqrt(self.bulk / self.density)
+
+    @property
+    def cl(self) -> float:
+        if self.fluid:
+            return self.sound_speed
+        lam, G = self.lame
+        return math.sqrt((lam + 2 * G) / self.density)
+
+    @property
+    def ct(self) -> float:
+        return 0.0 if self.fluid else math.sqrt(self.shear / self.density)
+
+    @property
+    def plane_strain_modulus(self) -> float:
+        """E' = E / (1 - nu^2)."""
+        return self.youngs_modulus / (1.0 - self.poisson_ratio**2)
+
+    def props(self) -> MaterialProps:
+        m = MaterialProps()
+        m.rho0, m.c0, m.bulk, m.shear = self.density, self.c0, self.bulk, self.shear
+        m.cl, m.ct, m.fluid = self.cl, self.ct, int(self.fluid)
+        return m
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A ghost-particle wall: the half plane ``(x - point) . normal < 0`` is outside.
+
+    ``no_slip`` selects the ghost velocity rule: ``u_g = 2 u_S - u_i`` (no-slip) or
+    ``u_g = u_i + 2 ((u_S - u_i) . n) n`` (eq. 49 as printed, a free-slip mirror).
+    """
+
+    point: tuple[float, float]
+    normal: tuple[float, float]
+    velocity: tuple[float, float] = (0.0, 0.0)
+    no_slip: bool = False
+
+
+class Model:
+    """Static description of a particle system. Arrays live on ``device``.
+
+    Attributes:
+        dim: spatial dimension (2).
+        dx: initial particle spacing [m].
+        h: smoothing length [m]; the support radius is 2h.
+        n_real: number of real (free + prescribed) particles.
+        ghost_capacity: number of ghost slots.
+        mass: ``wp.array(float)`` [kg per m of width], shape (n_total,).
+        material: ``wp.array(int32)``, index into ``materials``, shape (n_total,).
+        kind: ``wp.array(int32)``, FREE / PRESCRIBED / GHOST, shape (n_total,).
+        x0: ``wp.array(vec2)`` reference (initial) positions [m], shape (n_real,).
+        v_prescribed: ``wp.array(vec2)`` velocity of PRESCRIBED particles [m/s], shape (n_real,).
+        materials: ``wp.array(MaterialProps)``, shape (n_materials,).
+        walls: list of :class:`Wall`; the arrays ``wall_point``, ``wall_normal``,
+            ``wall_velocity`` (vec2) and ``wall_no_slip`` (int32) mirror it.
+        body_force: acceleration f [m/s^2] applied to free particles.
+    """
+
+    def __init__(self, *, x0, mass, material, kind, v_prescribed, materials, dx, h,
+                 walls=(), ghost_capacity=0, body_force=(0.0, 0.0), device=None, dim=2):
+        if dim != 2:
+            raise NotImplementedError("only 2D (plane strain) is implemented")
+        self.device = wp.get_device(device)
+        self.dim = dim
+        self.dx = float(dx)
+        self.h = float(h)
+        self.n_real = int(len(x0))
+        self.ghost_capacity = int(ghost_capacity)
+        self.n_total = self.n_real + self.ghost_capacity
+        self.material_list = list(materials)
+        self.walls = list(walls)
+        self.body_force = tuple(float(f) for f in body_force)
+
+        pad = self.ghost_capacity
+        d = self.device
+        self.x0 = wp.array(np.asarray(x0, dtype=np.float32), dtype=wp.vec2, device=d)
+        self.mass = wp.array(np.concatenate([np.asarray(mass, np.float32), np.zeros(pad, np.float32)]), dtype=float, device=d)
+        self.material = wp.array(np.concatenate([np.asarray(material, np.int32), np.zeros(pad, np.int32)]), dtype=wp.int32, device=d)
+        self.kind = wp.array(np.concatenate([np.asarray(kind, np.int32), np.full(pad, GHOST, np.int32)]), dtype=wp.int32, device=d)
+        self.v_prescribed = wp.array(np.asarray(v_prescribed, np.float32).reshape(-1, 2), dtype=wp.vec2, device=d)
+        self.materials = wp.array([m.props() for m in self.material_list], dtype=MaterialProps, device=d)
+
+        nw = max(len(self.walls), 1)
+        pts = np.zeros((nw, 2), np.float32)
+        nrm = np.zeros((nw, 2), np.float32)
+        vel = np.zeros((nw, 2), np.float32)
+        ns = np.zeros(nw, np.int32)
+        for k, w in enumerate(self.walls):
+            n = np.asarray(w.normal, np.float64)
+            pts[k], nrm[k], vel[k], ns[k] = w.point, n / np.linalg.norm(n), w.velocity, int(w.no_slip)
+        self.wall_point = wp.array(pts, dtype=wp.vec2, device=d)
+        self.wall_normal = wp.array(nrm, dtype=wp.vec2, device=d)
+        self.wall_velocity = wp.array(vel, dtype=wp.vec2, device=d)
+        self.wall_no_slip = wp.array(ns, dtype=wp.int32, device=d)
+
+        self.kind_host = np.asarray(kind, np.int32)
+        self.mass_host = np.asarray(mass, np.float64)
+        self.material_host = np.asarray(material, np.int32)
+
+    @property
+    def n_walls(self) -> int:
+        return len(self.walls)
+
+    def state(self, v=None, rho=None) -> "State":
+        """A new State in the reference configuration, unstressed, at rest unless ``v``."""
+        s = State(self.n_total, self.device)
+        n = self.n_real
+        xs = np.zeros((self.n_total, 2), np.float32)
+        xs[:n] = self.x0.numpy()
+        vs = np.zeros((self.n_total, 2), np.float32)
+        if v is not None:
+            vs[:n] = v
+        rho0 = np.array([self.material_list[m].density for m in self.material_host])
+        rs = np.ones(self.n_total, np.float32)
+        rs[:n] = rho0 if rho is None else rho
+        s.x.assign(xs)
+        s.v.assign(vs)
+        s.rho.assign(rs)
+        es = np.zeros(self.n_total, np.float32)
+        es[:n] = rs[:n] / rho0 - 1.0
+        s.e.assign(es)
+        p = np.zeros(self.n_total, np.float32)
+        p[:n] = [self.material_list[m].c0 ** 2 * self.material_list[m].density for m in self.material_host] * es[:n]
+        s.p.assign(p)
+        return s
+
+
+class State:
+    """Time-varying particle fields, each of shape (n_total,).
+
+    Integrated variables are the displacement ``u`` and the density deviation
+    ``e = rho/rho0 - 1``: their per-step increments (1e-9 m, 1e-8 relative) are below one
+    float32 ulp of the position or density themselves and would be rounded away. ``x`` and
+    ``rho`` are derived from them after every step (ghost slots set ``x`` and ``rho`` directly).
+
+    Attributes:
+        x: positions x0 + u [m], vec2.
+        u: displacements from the reference position [m], vec2.
+        v: velocities [m/s], vec2.
+        rho: densities rho0 (1 + e) [kg/m^3].
+        e: density deviations rho/rho0 - 1 [-].
+        p: pressures [Pa]; sigma = -p I + S.
+        S: in-plane deviatoric stress [Pa], mat22; plane strain gives S_zz = -(S_xx + S_yy).
+    """
+
+    def __init__(self, n: int, device):
+        self.x = wp.zeros(n, dtype=wp.vec2, device=device)
+        self.u = wp.zeros(n, dtype=wp.vec2, device=device)
+        self.e = wp.zeros(n, dtype=float, device=device)
+        self.v = wp.zeros(n, dtype=wp.vec2, device=device)
+        self.rho = wp.zeros(n, dtype=float, device=device)
+        self.p = wp.zeros(n, dtype=float, device=device)
+        self.S = wp.zeros(n, dtype=wp.mat22, device=device)
+
+    def arrays(self):
+        return (self.x, self.u, self.v, self.rho, self.e, self.p, self.S)
+
+    def assign(self, other: "State"):
+        for a, b in zip(self.arrays(), other.arrays()):
+            wp.copy(a, b)
+
+    def cauchy_stress(self, n: int | None = None) -> np.ndarray:
+        """Full Cauchy stress (n, 3, 3) on the host, plane strain (sigma_zz from S_zz)."""
+        S = self.S.numpy()[:n]
+        p = self.p.numpy()[:n]
+        out = np.zeros((len(p), 3, 3))
+        out[:, :2, :2] = S
+        out[:, 2, 2] = -(S[:, 0, 0] + S[:, 1, 1])
+        out -= p[:, None, None] * np.eye(3)
+        return out

@@ -1,0 +1,99 @@
+"""Per-pair linearised Riemann solvers (Parshikov & Medin 2002) and MUSCL reconstruction.
+
+Derivation of the interface state (this fixes the signs of eq. 22 and 32-35)
+------------------------------------------------------------------------------
+Take the 1D linear elastic problem along the unit vector e pointing from particle i (left,
+L) to particle j (right, R): rho u_t = s_x and s_t = rho c^2 u_x, with u = U . e the normal
+velocity and s = e . sigma . e the normal traction (tension positive). A wave moving
+left, s(x + c t), carries the jump [s] = +Z [u] (Z = rho c); a wave moving right,
+s(x - c t), carries [s] = -Z [u]. The star region between the two waves has one velocity
+and one traction:
+
+    s* - s_L = Z_L (u* - u_L),        s_R - s* = -Z_R (u_R - u*)
+
+so that
+
+    u* = (Z_L u_L + Z_R u_R + s_R - s_L) / (Z_L + Z_R)
+    s* = (Z_R s_L + Z_L s_R + Z_L Z_R (u_R - u_L)) / (Z_L + Z_R).
+
+For the pressure solver (Riemann-p) s = -p:
+
+    p* = (Z_R p_L + Z_L p_R - Z_L Z_R (u_R - u_L)) / (Z_L + Z_R).
+
+The paper's eq. 22 and 32-35 are these formulas only if n points from i to j, i.e. the
+opposite of its n_ij = (x_i - x_j)/|x_i - x_j|; we use e = (x_j - x_i)/|x_j - x_i|.
+Two equal bars meeting at +-V give u* = 0 and s* = -Z V (compression): approaching
+particles raise p*, so the scheme is dissipative. The shear traction (Riemann-sigma) is
+solved alike with the transverse impedances rho c_t; when both are zero (fluid-fluid) the
+shear traction is the mean, i.e. zero for fluids.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+
+@wp.func
+def interface_velocity(uL: float, sL: float, ZL: float, uR: float, sR: float, ZR: float) -> float:
+    return (ZL * uL + ZR * uR + sR - sL) / (ZL + ZR)
+
+
+@wp.func
+def interface_traction(uL: float, sL: float, ZL: float, uR: float, sR: float, ZR: float) -> float:
+    Zs = ZL + ZR
+    if Zs <= 0.0:
+        return 0.5 * (sL + sR)
+    return (ZR * sL + ZL * sR + ZL * ZR * (uR - uL)) / Zs
+
+
+@wp.func
+def solve_pressure(uL: float, pL: float, ZL: float, uR: float, pR: float, ZR: float) -> wp.vec2:
+    """Riemann-p (eq. 22 with n from i to j): returns (U*N, p*)."""
+    return wp.vec2(interface_velocity(uL, -pL, ZL, uR, -pR, ZR), -interface_traction(uL, -pL, ZL, uR, -pR, ZR))
+
+
+@wp.func
+def solve_stress(e: wp.vec2, vL: wp.vec2, sigL: wp.mat22, ZlL: float, ZtL: float,
+                 vR: wp.vec2, sigR: wp.mat22, ZlR: float, ZtR: float) -> wp.vec3:
+    """Riemann-sigma (eq. 32-37) in the interface frame N = e, S = e rotated by +90 deg.
+
+    Returns (U*N, traction_x, traction_y): the interface traction sigma* e rotated back to
+    xy. The frame is built from e directly (no angles), eq. 31's M = [e, t].
+    """
+    t = wp.vec2(-e[1], e[0])
+    tL = sigL * e
+    tR = sigR * e
+    uN = interface_velocity(wp.dot(vL, e), wp.dot(tL, e), ZlL, wp.dot(vR, e), wp.dot(tR, e), ZlR)
+    sN = interface_traction(wp.dot(vL, e), wp.dot(tL, e), ZlL, wp.dot(vR, e), wp.dot(tR, e), ZlR)
+    sS = interface_traction(wp.dot(vL, t), wp.dot(tL, t), ZtL, wp.dot(vR, t), wp.dot(tR, t), ZtR)
+    tr = sN * e + sS * t
+    return wp.vec3(uN, tr[0], tr[1])
+
+
+@wp.func
+def minmod(a: float, b: float) -> float:
+    """Eq. 48: max(0, min(a, b)) + min(0, max(a, b))."""
+    return wp.max(0.0, wp.min(a, b)) + wp.min(0.0, wp.max(a, b))
+
+
+@wp.func
+def muscl_scalar(phi_i: float, grad_i: wp.vec2, d: wp.vec2, phi_j: float) -> float:
+    """Eq. 46/47: phi_i + minmod(grad phi_i . (x_ij - x_i), phi_j - phi_i)."""
+    return phi_i + minmod(wp.dot(grad_i, d), phi_j - phi_i)
+
+
+@wp.func
+def muscl_vec2(phi_i: wp.vec2, grad_i: wp.mat22, d: wp.vec2, phi_j: wp.vec2) -> wp.vec2:
+    s = grad_i * d
+    return wp.vec2(phi_i[0] + minmod(s[0], phi_j[0] - phi_i[0]), phi_i[1] + minmod(s[1], phi_j[1] - phi_i[1]))
+
+
+@wp.func
+def muscl_vec4(phi_i: wp.vec4, grad_i: wp.types.matrix(shape=(4, 2), dtype=float), d: wp.vec2,
+               phi_j: wp.vec4, mask: wp.vec4) -> wp.vec4:
+    """Component-wise MUSCL of (sigma_xx, sigma_yy, sigma_xy, sigma_zz); mask 0 keeps phi_i."""
+    s = grad_i * d
+    out = phi_i
+    for k in range(4):
+        out[k] = phi_i[k] + mask[k] * minmod(s[k], phi_j[k] - phi_i[k])
+    return out

@@ -1,0 +1,161 @@
+"""The interchangeable pair interactions: one ``@wp.func`` flux per scheme x MUSCL option.
+
+Every flux has the signature ``(i, j, x_ji, r, gW, Vj, f: Fields, prm: PairParams) ->
+PairFlux`` with ``gW = grad_i W_ij`` and ``x_ji = x_j - x_i``. The pair loop
+(`interactions.py`) is written once and calls the selected flux through ``wp.static``, so
+the choice is made when the kernel is built, never per pair at run time.
+
+schemes:  plain          central SPH, no stabilisation (to show what the others cure)
+          delta          delta-SPH for solids (eq. 16-21)
+          riemann_p      Riemann-p (eq. 22-30), MUSCL "none" | "pu"
+          riemann_sigma  Riemann-sigma (eq. 31-45), MUSCL "none" | "test1" | "test2"
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import warp as wp
+
+from .continuity import central_density_rate, delta_diffusion, interface_density_rate
+from .fields import Fields, PairFlux, PairParams
+from .momentum import artificial_viscosity, central_stress_force, interface_pressure_force, interface_traction_force
+from .riemann import muscl_scalar, muscl_vec2, muscl_vec4, solve_pressure, solve_stress
+from .stress import cauchy, eos_density, sigma4
+
+MUSCL_OPTIONS = {
+    "plain": ("none",),
+    "delta": ("none",),
+    "riemann_p": ("none", "pu"),
+    "riemann_sigma": ("none", "test1", "test2"),
+}
+
+
+@dataclass(frozen=True)
+class Scheme:
+    name: str
+    muscl: str
+    flux: object  # wp.func
+    need_grad_rho: bool
+    need_grad_p: bool
+    need_grad_sigma: bool
+    grad_v_from_faces: bool  #: grad U from the interface velocities (eq. 45) instead of eq. 30
+    stress_pressure: bool  #: solid pressure from the stress update (eq. 6) instead of the EOS
+
+    @property
+    def label(self) -> str:
+        return self.name if self.muscl == "none" else f"{self.name}+{self.muscl}"
+
+
+def _central_flux(diffusive: bool):
+    @wp.func
+    def flux(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, f: Fields, prm: PairParams) -> PairFlux:
+        m = f.materials[f.material[i]]
+        rho_i = f.rho[i]
+        v_i = f.v[i]
+        v_j = f.v[j]
+        out = PairFlux()
+        out.drho = central_density_rate(rho_i, v_i, v_j, gW, Vj)
+        out.acc = central_stress_force(cauchy(f.p[i], f.S[i]), cauchy(f.p[j], f.S[j]), rho_i, gW, Vj)
+        if wp.static(diffusive):
+            out.drho += delta_diffusion(rho_i, f.rho[j], f.grad_rho[i], f.grad_rho[j], x_ji, r, gW, Vj,
+                                        prm.delta * prm.h * m.c0)
+            out.acc += artificial_viscosity(v_i, v_j, x_ji, r, gW, Vj, rho_i, prm.alpha * prm.h * m.c0 * m.rho0)
+        out.face_v = 0.5 * (v_i + v_j)
+        return out
+
+    return flux
+
+
+def _riemann_p_flux(muscl: str):
+    pu = muscl == "pu"
+
+    @wp.func
+    def flux(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, f: Fields, prm: PairParams) -> PairFlux:
+        mi = f.materials[f.material[i]]
+        mj = f.materials[f.material[j]]
+        e = x_ji / r
+        d = 0.5 * x_ji
+        pL = f.p[i]
+        pR = f.p[j]
+        vL = f.v[i]
+        vR = f.v[j]
+        rhoL = f.rho[i]
+        rhoR = f.rho[j]
+        if wp.static(pu):
+            pL = muscl_scalar(f.p[i], f.grad_p[i], d, f.p[j])
+            pR = muscl_scalar(f.p[j], f.grad_p[j], -d, f.p[i])
+            vL = muscl_vec2(f.v[i], f.grad_v[i], d, f.v[j])
+            vR = muscl_vec2(f.v[j], f.grad_v[j], -d, f.v[i])
+            rhoL = eos_density(pL, mi)
+            rhoR = eos_density(pR, mj)
+        star = solve_pressure(wp.dot(vL, e), pL, rhoL * mi.c0, wp.dot(vR, e), pR, rhoR * mj.c0)
+        out = PairFlux()
+        out.face_v = star[0] * e
+        out.drho = interface_density_rate(f.rho[i], f.v[i], out.face_v, gW, Vj)
+        out.acc = interface_pressure_force(star[1], f.rho[i], gW, Vj)
+        if mi.fluid == 0:
+            out.acc += ((f.S[i] + f.S[j]) * gW) * (Vj / f.rho[i])
+        return out
+
+    return flux
+
+
+def _riemann_sigma_flux(muscl: str):
+    test1 = muscl == "test1"
+    test2 = muscl == "test2"
+    diag = wp.vec4(1.0, 1.0, 0.0, 1.0)
+    every = wp.vec4(1.0, 1.0, 1.0, 1.0)
+
+    @wp.func
+    def flux(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, f: Fields, prm: PairParams) -> PairFlux:
+        mi = f.materials[f.material[i]]
+        mj = f.materials[f.material[j]]
+        e = x_ji / r
+        d = 0.5 * x_ji
+        sL = sigma4(f.p[i], f.S[i])
+        sR = sigma4(f.p[j], f.S[j])
+        vL = f.v[i]
+        vR = f.v[j]
+        rhoL = f.rho[i]
+        rhoR = f.rho[j]
+        if wp.static(test1 or test2):
+            vL = muscl_vec2(f.v[i], f.grad_v[i], d, f.v[j])
+            vR = muscl_vec2(f.v[j], f.grad_v[j], -d, f.v[i])
+        if wp.static(test1):
+            rhoL = muscl_scalar(f.rho[i], f.grad_rho[i], d, f.rho[j])
+            rhoR = muscl_scalar(f.rho[j], f.grad_rho[j], -d, f.rho[i])
+            s0 = sL
+            sL = muscl_vec4(sL, f.grad_sigma[i], d, sR, wp.static(every))
+            sR = muscl_vec4(sR, f.grad_sigma[j], -d, s0, wp.static(every))
+        if wp.static(test2):
+            s0 = sL
+            sL = muscl_vec4(sL, f.grad_sigma[i], d, sR, wp.static(diag))
+            sR = muscl_vec4(sR, f.grad_sigma[j], -d, s0, wp.static(diag))
+            rhoL = eos_density(-(sL[0] + sL[1] + sL[3]) / 3.0, mi)
+            rhoR = eos_density(-(sR[0] + sR[1] + sR[3]) / 3.0, mj)
+        star = solve_stress(e, vL, wp.mat22(sL[0], sL[2], sL[2], sL[1]), rhoL * mi.cl, rhoL * mi.ct,
+                            vR, wp.mat22(sR[0], sR[2], sR[2], sR[1]), rhoR * mj.cl, rhoR * mj.ct)
+        vbar = 0.5 * (f.v[i] + f.v[j])
+        out = PairFlux()
+        out.face_v = vbar + (star[0] - wp.dot(vbar, e)) * e
+        out.drho = interface_density_rate(f.rho[i], f.v[i], star[0] * e, gW, Vj)
+        out.acc = interface_traction_force(wp.vec2(star[1], star[2]), f.rho[i], wp.dot(gW, e), Vj)
+        return out
+
+    return flux
+
+
+@functools.cache
+def get_scheme(name: str, muscl: str = "none") -> Scheme:
+    """The scheme ``name`` with MUSCL option ``muscl``; ValueError for unknown combinations."""
+    if name not in MUSCL_OPTIONS:
+        raise ValueError(f"unknown scheme {name!r}; choose one of {', '.join(MUSCL_OPTIONS)}")
+    if muscl not in MUSCL_OPTIONS[name]:
+        raise ValueError(f"scheme {name!r} has no MUSCL option {muscl!r}; choose one of {', '.join(MUSCL_OPTIONS[name])}")
+    if name in ("plain", "delta"):
+        return Scheme(name, muscl, _central_flux(name == "delta"), name == "delta", False, False, False, False)
+    if name == "riemann_p":
+        return Scheme(name, muscl, _riemann_p_flux(muscl), False, muscl == "pu", False, False, False)
+    return Scheme(name, muscl, _riemann_sigma_flux(muscl), muscl == "test1", False, muscl != "none", True, True)

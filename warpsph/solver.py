@@ -1,0 +1,129 @@
+"""The time stepper: evaluates the rates and advances a State on the model's device.
+
+``Solver.step(state_in, state_out)`` is one explicit midpoint step; ``Solver.advance(a, b,
+n)`` runs ``n`` (even) steps swapping ``a`` and ``b`` and leaves the result in ``a``. On CUDA
+the double step ``a -> b -> a`` is captured once in a CUDA graph and replayed: the loop
+makes no allocation, host copy or synchronisation. The time step lives in a one-element
+device array that the host sets between replays (``set_dt``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .boundary import Ghosts
+from .fields import PairParams, make_fields, mat42
+from .integrate import launch_advance
+from .interactions import launch_rates
+from .model import Model, State
+from .neighbours import Neighbours
+from .renormalisation import launch_renormalise
+from .schemes import Scheme
+
+
+class Scratch:
+    """Per-particle work arrays shared by the evaluations (renormalisation outputs)."""
+
+    def __init__(self, n, device):
+        self.L = wp.zeros(n, dtype=wp.mat22, device=device)
+        self.grad_rho = wp.zeros(n, dtype=wp.vec2, device=device)
+        self.grad_p = wp.zeros(n, dtype=wp.vec2, device=device)
+        self.grad_v = wp.zeros(n, dtype=wp.mat22, device=device)
+        self.grad_sigma = wp.zeros(n, dtype=mat42, device=device)
+
+
+class Rates:
+    """Time derivatives of one evaluation: D rho/Dt, DU/Dt, DS/Dt, Dp/Dt."""
+
+    def __init__(self, n, device):
+        self.drho = wp.zeros(n, dtype=float, device=device)
+        self.dv = wp.zeros(n, dtype=wp.vec2, device=device)
+        self.dS = wp.zeros(n, dtype=wp.mat22, device=device)
+        self.dp = wp.zeros(n, dtype=float, device=device)
+
+
+class Solver:
+    def __init__(self, model: Model, scheme: Scheme, *, alpha: float = 0.5, delta: float = 0.1,
+                 cfl: float = 0.3, bounds=None, use_graph: bool | None = None):
+        self.model = model
+        self.scheme = scheme
+        self.cfl = float(cfl)
+        d = model.device
+        x0 = model.x0.numpy()
+        lo, hi = (x0.min(axis=0), x0.max(axis=0)) if bounds is None else bounds
+        self.neighbours = Neighbours(model.n_total, model.h, lo, hi, d)
+        self.ghosts = Ghosts(model, self.neighbours.radius, self.neighbours.park)
+        self.scratch = Scratch(model.n_total, d)
+        self.rates = Rates(model.n_total, d)
+        self.mid = State(model.n_total, d)
+        self.dt = wp.zeros(1, dtype=float, device=d)
+        self.prm = PairParams()
+        self.prm.h, self.prm.radius = model.h, self.neighbours.radius
+        self.prm.alpha, self.prm.delta = float(alpha), float(delta)
+        self._fields = {}
+        self.use_graph = d.is_cuda if use_graph is None else bool(use_graph and d.is_cuda)
+        self._graphs = {}
+        self.max_cl = max(m.cl for m in model.material_list)
+
+    # -- one evaluation of the rates --------------------------------------------------
+    def fields(self, state: State):
+        key = id(state)
+        if key not in self._fields:
+            self._fields[key] = (state, make_fields(state, self.model, self.scratch))
+        return self._fields[key][1]
+
+    def evaluate(self, state: State):
+        m = self.model
+        self.ghosts.refresh(state, self.scheme)
+        self.neighbours.build(state.x)
+        f = self.fields(state)
+        launch_renormalise(self.scheme, self.neighbours.grid, f, m.h, self.neighbours.radius, m.n_real, m.device)
+        self.ghosts.mirror(f)
+        launch_rates(self.scheme, self.neighbours.grid, f, self.prm, m.kind, m.body_force, self.rates, m.n_real, m.device)
+
+    # -- time stepping ---------------------------------------------------------------
+    def step(self, state_in: State, state_out: State):
+        self.evaluate(state_in)
+        launch_advance(self.scheme, self.model, state_in, state_in.v, self.rates, self.dt, 0.5, self.mid)
+        self.evaluate(self.mid)
+        launch_advance(self.scheme, self.model, state_in, self.mid.v, self.rates, self.dt, 1.0, state_out)
+
+    def set_dt(self, dt: float):
+        self.dt.fill_(float(dt))
+
+    def stable_dt(self, state: State) -> float:
+        """Acoustic CFL limit cfl h / (max c_l + max |U|) (reads the velocities back)."""
+        v = state.v.numpy()[: self.model.n_real]
+        vmax = float(np.sqrt((v.astype(np.float64) ** 2).sum(axis=1).max(initial=0.0)))
+        return self.cfl * self.model.h / (self.max_cl + vmax)
+
+    def advance(self, a: State, b: State, n_steps: int):
+        """Run ``n_steps`` (even) steps; the result is in ``a`` (``b`` is scratch)."""
+        if n_steps % 2:
+            raise ValueError("advance() takes an even number of steps")
+        pairs = n_steps // 2
+        if not self.use_graph:
+            for _ in range(pairs):
+                self.step(a, b)
+                self.step(b, a)
+            return
+        key = (id(a), id(b))
+        graph = self._graphs.get(key)
+        if graph is None:
+            self._warm_up(a)
+            with wp.ScopedCapture(device=self.model.device) as cap:
+                self.step(a, b)
+                self.step(b, a)
+            graph = self._graphs[key] = cap.graph
+        for _ in range(pairs):
+            wp.capture_launch(graph)
+
+    def _warm_up(self, like: State):
+        """Compile and load every kernel (capture cannot) on throw-away copies of ``like``."""
+        s1, s2 = State(self.model.n_total, self.model.device), State(self.model.n_total, self.model.device)
+        s1.assign(like)
+        self.step(s1, s2)
+        wp.synchronize_device(self.model.device)
+        for s in (s1, s2):
+            self._fields.pop(id(s), None)
