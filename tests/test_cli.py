@@ -1,0 +1,59 @@
+"""Bad input gives a one-line error and a non-zero exit, never a traceback."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from warpsph.cli import main
+
+BEAM = str(Path(__file__).resolve().parents[1] / "cases" / "beam.toml")
+
+BAD = [
+    (["--set", "material.youngs_modulus=0"], "material.youngs_modulus"),
+    (["--set", "material.youngs_modulus=-2e9"], "material.youngs_modulus"),
+    (["--set", "material.poisson_ratio=0.5"], "material.poisson_ratio"),
+    (["--set", "material.poisson_ratio=-1.2"], "material.poisson_ratio"),
+    (["--set", "geometry.resolution=1"], "geometry.resolution"),
+    (["--set", "geometry.resolution=2.5"], "geometry.resolution"),
+    (["--set", "solver.scheme=sph_magic"], "solver.scheme"),
+    (["--set", "solver.muscl=test1"], "solver.muscl"),
+    (["--set", "geometry.lenght=0.5"], "did you mean 'length'"),
+    (["--set", "solver.cfl=two"], "solver.cfl"),
+    (["--set", "geometry.resolution=7"], "whole number"),
+    (["--device", "tpu"], "device"),
+]
+
+
+@pytest.mark.parametrize("args,needle", BAD)
+def test_bad_input_is_one_line_error(args, needle, capsys, tmp_path):
+    rc = main(["run", BEAM, "--out", str(tmp_path / "x.h5"), *args])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert needle in err
+    assert "Traceback" not in err
+    assert all(line.startswith("warpsph: error:") for line in err.strip().splitlines())
+
+
+def test_missing_file_and_malformed_toml(capsys, tmp_path):
+    assert main(["run", str(tmp_path / "nope.toml")]) == 2
+    assert "not found" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[case\nscene = beam")
+    assert main(["run", str(bad)]) == 2
+    assert "malformed TOML" in capsys.readouterr().err
+
+
+def test_every_problem_is_listed(capsys, tmp_path):
+    rc = main(["run", BEAM, "--set", "material.density=-1", "--set", "solver.alpha=-3", "--set", "foo.bar=1"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "material.density" in err and "solver.alpha" in err and "[foo]" in err
+
+
+def test_console_script_has_no_traceback(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "warpsph.cli", "run", BEAM, "--set", "material.poisson_ratio=0.7"],
+                       capture_output=True, text=True)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr and "poisson_ratio" in p.stderr

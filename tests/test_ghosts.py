@@ -1,0 +1,42 @@
+import numpy as np
+import pytest
+
+from helpers import block_model, lattice
+from warpsph.model import Wall
+from warpsph.schemes import get_scheme
+from warpsph.solver import Solver
+
+
+@pytest.mark.parametrize("no_slip", [False, True])
+def test_ghosts_mirror_particles_and_complete_the_support(device, no_slip):
+    dx = 0.01
+    x = lattice(12, 10, dx)  # wall at x = 0, particles at x > 0
+    wall = Wall(point=(0.0, 0.0), normal=(1.0, 0.0), velocity=(0.0, 0.2), no_slip=no_slip)
+    model = block_model(x, dx, device, walls=[wall], ghost_capacity=200)
+    rng = np.random.default_rng(0)
+    v = rng.normal(size=x.shape)
+    state = model.state(v=v)
+    solver = Solver(model, get_scheme("delta"))
+    solver.evaluate(state)
+    n = model.n_real
+    count = int(solver.ghosts.count.numpy()[0])
+    radius = 2 * model.h
+    sources = np.flatnonzero(x[:, 0] < radius)
+    assert count == len(sources)
+    src = solver.ghosts.source.numpy()[:count]
+    assert sorted(src.tolist()) == sorted(sources.tolist())
+    xg, vg = state.x.numpy()[n:n + count], state.v.numpy()[n:n + count]
+    assert np.allclose(xg, x[src] * [-1, 1], atol=1e-7)
+    uS = np.array([0.0, 0.2])
+    if no_slip:
+        expect = 2 * uS - v[src]
+    else:  # eq. 49: normal component mirrored about the wall's
+        expect = v[src].copy()
+        expect[:, 0] = 2 * uS[0] - v[src, 0]
+    assert np.allclose(vg, expect, atol=1e-6)
+    mass = model.mass.numpy()
+    assert np.all(mass[n:n + count] > 0) and np.all(mass[n + count:] == 0)
+    # with ghosts the support of a wall particle is complete: L is the identity
+    L = solver.scratch.L.numpy()[:n]
+    wall_row = (x[:, 0] < dx) & (x[:, 1] > 3 * dx) & (x[:, 1] < 7 * dx)
+    assert np.allclose(L[wall_row], np.eye(2), atol=0.02)

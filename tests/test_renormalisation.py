@@ -1,0 +1,37 @@
+import numpy as np
+import pytest
+
+from helpers import STEEL, block_model, lattice
+from warpsph.schemes import get_scheme
+from warpsph.solver import Solver
+
+G = np.array([[0.8, -1.3], [0.45, -0.6]])
+g_rho = np.array([3000.0, -2000.0])  # kg/m^4: large enough for float32 densities of 7800
+
+
+@pytest.mark.parametrize("jitter", [0.0, 0.15])
+def test_renormalised_gradients_of_linear_fields_are_exact(device, jitter):
+    dx = 0.01
+    x = lattice(16, 12, dx)
+    x += np.random.default_rng(3).uniform(-jitter, jitter, x.shape) * dx  # disordered particles too
+    model = block_model(x, dx, device)
+    state = model.state(v=x @ G.T, rho=STEEL.density + x @ g_rho)
+    state.x.assign(np.concatenate([x, np.zeros((model.n_total - len(x), 2))]).astype(np.float32))
+    solver = Solver(model, get_scheme("riemann_sigma", "test1"))  # needs grad rho, grad U and grad sigma
+    solver.evaluate(state)
+    grad_v = solver.scratch.grad_v.numpy()
+    grad_rho = solver.scratch.grad_rho.numpy()
+    L = solver.scratch.L.numpy()
+    # interior (full support): exact to round-off; L close to the identity on a lattice
+    inner = np.all((x > 3 * dx) & (x < np.array([13, 9]) * dx), axis=1)
+    assert np.allclose(grad_v[inner], G, atol=2e-4)
+    assert np.allclose(grad_rho[inner], g_rho, rtol=2e-3)
+    if jitter == 0:  # lattice: L near the identity (volumes vary with rho by up to 6 % here)
+        assert np.allclose(L[inner], np.eye(2), atol=0.07)
+    # edges and corners: still exact for linear fields wherever the guard did not clamp L ...
+    unclamped = np.linalg.eigvalsh(L).max(axis=1) < 3.99
+    assert unclamped.sum() > 0.9 * len(x)
+    assert np.allclose(grad_v[unclamped], G, atol=5e-4)
+    # ... and bounded where it did (corners of the disordered block): no amplification
+    norms = np.linalg.norm(grad_v, axis=(1, 2))
+    assert np.all(np.isfinite(norms)) and norms.max() < 1.5 * np.linalg.norm(G)

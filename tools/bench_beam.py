@@ -1,0 +1,82 @@
+#!/usr/bin/env python3
+"""Beam step-rate benchmark: steps/s, ns per particle-step and wall time per scheme and resolution.
+
+    python tools/bench_beam.py --device cuda:0 --resolutions 10 20 40 --steps 2000 --json out.json
+
+Kernels are compiled and (on CUDA) the step graph captured before the clock starts; the
+timed section is ``Solver.advance`` over ``--steps`` steps followed by a device
+synchronisation. ``--no-graph`` times plain launches instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import warp as wp
+
+import warpsph
+from warpsph.model import State
+from warpsph.scenes import build_scene
+from warpsph.schemes import MUSCL_OPTIONS, get_scheme
+from warpsph.solver import Solver
+
+BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
+
+
+def bench(resolution, scheme, muscl, device, steps, use_graph):
+    case = warpsph.load_case(BEAM, {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl})
+    scene = build_scene(case, device)
+    m = scene.model
+    solver = Solver(m, get_scheme(scheme, muscl), cfl=case["solver.cfl"], bounds=scene.bounds, use_graph=use_graph)
+    a = m.state(v=scene.velocity)
+    b = State(m.n_total, m.device)
+    b.assign(a)
+    solver.set_dt(solver.stable_dt(a))
+    solver.advance(a, b, 2)  # compile, capture
+    wp.synchronize_device(m.device)
+    t0 = time.perf_counter()
+    solver.advance(a, b, steps)
+    wp.synchronize_device(m.device)
+    wall = time.perf_counter() - t0
+    return {"scheme": get_scheme(scheme, muscl).label, "resolution": resolution, "n_particles": m.n_real,
+            "steps": steps, "wall_s": wall, "steps_per_s": steps / wall,
+            "ns_per_particle_step": 1e9 * wall / (steps * m.n_real), "graph": bool(solver.use_graph)}
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--resolutions", type=int, nargs="+", default=[10, 20])
+    p.add_argument("--schemes", nargs="+", default=["delta"],
+                   help="scheme or scheme+muscl labels, or 'all'")
+    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--no-graph", action="store_true")
+    p.add_argument("--json")
+    args = p.parse_args()
+    wp.config.quiet = True
+    wp.init()
+    dev = wp.get_device(args.device)
+    labels = ([f"{s}+{m}" if m != "none" else s for s, ms in MUSCL_OPTIONS.items() for m in ms]
+              if args.schemes == ["all"] else args.schemes)
+    name = dev.name if dev.is_cuda else platform.processor() or platform.machine()
+    rows = []
+    print(f"device {dev} ({name}), warp {wp.__version__}, {args.steps} steps per point")
+    print(f"{'scheme':22s} {'H/dx':>5s} {'particles':>9s} {'steps/s':>10s} {'ns/p-step':>10s} {'wall s':>8s}")
+    for label in labels:
+        scheme, _, muscl = label.partition("+")
+        for res in args.resolutions:
+            r = bench(res, scheme, muscl or "none", args.device, args.steps, not args.no_graph)
+            r["device"], r["device_name"] = str(dev), name
+            rows.append(r)
+            print(f"{r['scheme']:22s} {res:5d} {r['n_particles']:9d} {r['steps_per_s']:10.0f} "
+                  f"{r['ns_per_particle_step']:10.2f} {r['wall_s']:8.2f}", flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2))
+
+
+if __name__ == "__main__":
+    main()
