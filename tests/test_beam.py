@@ -53,3 +53,33 @@ def test_metrics_on_exact_theory_signal():
     assert np.isclose(m["amplitude_ratio_per_period"], np.exp(-th.period / 0.2), rtol=2e-3)
     assert m["moment_rms_error"] < 1e-9
     assert np.isclose(th.period, 7.289e-3, rtol=2e-4)  # SPEC 7.1
+
+
+@pytest.mark.parametrize("scheme,muscl,min_ratio", [("riemann_p", "pu", 0.85), ("riemann_sigma", "test1", 0.8),
+                                                    ("riemann_sigma", "test2", 0.6)])
+def test_muscl_riemann_beams_oscillate(tmp_path, device, scheme, muscl, min_ratio):
+    """Measured at H/dx = 6 (CPU): pu +26 %, 0.92/period; test1 +24 %, 0.87; test2 +21 %, 0.74
+    (test2 loses amplitude fastest, the deterioration the paper reports)."""
+    case, res, out = _run(tmp_path, device, **{"solver.scheme": scheme, "solver.muscl": muscl})
+    assert res.status == "ok"
+    m = report(out)
+    assert m["scheme"] == f"{scheme}+{muscl}"
+    assert m["crossings"] >= 2
+    assert 0.0 < m["period_error"] < 0.30
+    assert min_ratio < m["amplitude_ratio_per_period"] < 1.0
+    assert 0.7 < m["moment_peak_ratio_first_half_period"] < 1.5
+
+
+@pytest.mark.parametrize("scheme", ["riemann_p", "riemann_sigma"])
+def test_first_order_riemann_beams_are_stable_and_dissipative(tmp_path, device, scheme):
+    """Without MUSCL (Parshikov-Medin's original first order) the upwind dissipation damps the
+    mode within about one period at H/dx = 6: the run stays finite and loses energy monotonically
+    on average, and the tip first moves with the initial velocity."""
+    case, res, out = _run(tmp_path, device, **{"solver.scheme": scheme, "time.end": 0.008})
+    assert res.status == "ok"
+    with h5py.File(out) as f:
+        ke = f["probes"]["kinetic_energy"][()]
+        tip = f["probes"]["tip_deflection"][()]
+    assert np.all(np.isfinite(ke)) and ke.max() <= 1.001 * ke[0]
+    assert ke[-1] < 0.5 * ke[0]
+    assert tip[5] < 0  # xi < 0: the beam moves down first
