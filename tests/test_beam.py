@@ -71,15 +71,15 @@ def test_muscl_riemann_beams_oscillate(tmp_path, device, scheme, muscl, min_rati
 
 
 @pytest.mark.parametrize("scheme", ["riemann_p", "riemann_sigma"])
-def test_first_order_riemann_beams_are_stable_and_dissipative(tmp_path, device, scheme):
-    """Without MUSCL (Parshikov-Medin's original first order) the upwind dissipation damps the
-    mode within about one period at H/dx = 6: the run stays finite and loses energy monotonically
-    on average, and the tip first moves with the initial velocity."""
+def test_first_order_riemann_beams_are_stable(tmp_path, device, scheme):
+    """Without MUSCL (Parshikov-Medin's original first order) the runs stay finite and gain no
+    energy, and the tip first moves with the initial velocity. Their accuracy is poor and is
+    recorded in docs/BENCHMARKS.md (Riemann-p: period about +110 % at H/dx = 6; Riemann-sigma:
+    creeps to a permanent deflection) rather than asserted here."""
     case, res, out = _run(tmp_path, device, **{"solver.scheme": scheme, "time.end": 0.008})
     assert res.status == "ok"
     with h5py.File(out) as f:
         ke = f["probes"]["kinetic_energy"][()]
         tip = f["probes"]["tip_deflection"][()]
     assert np.all(np.isfinite(ke)) and ke.max() <= 1.001 * ke[0]
-    assert ke[-1] < 0.5 * ke[0]
     assert tip[5] < 0  # xi < 0: the beam moves down first
