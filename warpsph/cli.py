@@ -34,7 +34,6 @@ def main(argv=None) -> int:
 
             case = load_case(args.case, parse_overrides(args.overrides))
             result = run(case, device=args.device, out=args.out, use_graph=False if args.no_graph else None)
-            print(result.summary)
             return 0 if result.status == "ok" else 3
         if args.command == "report":
             from pathlib import Path
