@@ -35,3 +35,23 @@ def test_renormalised_gradients_of_linear_fields_are_exact(device, jitter):
     # ... and bounded where it did (corners of the disordered block): no amplification
     norms = np.linalg.norm(grad_v, axis=(1, 2))
     assert np.all(np.isfinite(norms)) and norms.max() < 1.5 * np.linalg.norm(G)
+
+
+def test_quadratic_fit_is_exact_for_quadratic_fields_up_to_the_free_surface(device):
+    """The linear fit sees a bending strain at the centroid of a truncated support; the
+    quadratic fit gives grad U of a quadratic velocity field on every edge particle too."""
+    dx = 0.01
+    x = lattice(16, 8, dx)
+    X, Y = x[:, 0] / dx, x[:, 1] / dx
+    v = np.stack([X * Y + 0.3 * X * X, 0.5 * Y * Y - X * Y], axis=1)  # m/s
+    exact = np.stack([np.stack([Y + 0.6 * X, X], 1), np.stack([-Y, Y - X], 1)], axis=1) / dx  # d v_a / d x_b
+    err = {}
+    for gradient in ("linear", "quadratic"):
+        model = block_model(x, dx, device)
+        solver = Solver(model, get_scheme("delta", "none", gradient))
+        solver.evaluate(model.state(v=v))
+        err[gradient] = np.abs(solver.scratch.grad_v.numpy()[: len(x)] - exact).max(axis=(1, 2))
+    edge = ~np.all((x > 3 * dx) & (x < np.array([13, 5]) * dx), axis=1)
+    scale = np.abs(exact).max()
+    assert err["quadratic"].max() < 2e-3 * scale  # every particle, corners included
+    assert err["linear"][edge].max() > 0.05 * scale  # the error the quadratic fit removes

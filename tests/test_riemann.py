@@ -6,7 +6,7 @@ import warp as wp
 
 from helpers import STEEL, block_model, lattice
 from warpsph.riemann import solve_pressure, solve_stress
-from warpsph.schemes import MUSCL_OPTIONS, get_scheme
+from warpsph.schemes import MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_SCHEMES, get_scheme
 from warpsph.solver import Solver
 
 
@@ -90,11 +90,12 @@ def test_two_bars_meeting_compress(device):
     assert np.isclose(os_[0, 1], -Z * V, rtol=1e-5)  # sigma*_NN = -ZV (compression)
 
 
-ALL = [(s, m) for s, ms in MUSCL_OPTIONS.items() for m in ms]
+ALL = [(s, m, "linear", mom) for s, ms in MUSCL_OPTIONS.items() for m in ms for mom in MOMENTUM_OPTIONS]
+ALL += [(s, "none", "quadratic", mom) for s in QUADRATIC_SCHEMES for mom in MOMENTUM_OPTIONS]
 
 
-@pytest.mark.parametrize("scheme,muscl", ALL)
-def test_total_momentum_is_conserved(device, scheme, muscl):
+@pytest.mark.parametrize("scheme,muscl,gradient,momentum", ALL)
+def test_total_momentum_is_conserved(device, scheme, muscl, gradient, momentum):
     """Free, disordered, stressed, moving body: the pair forces sum to zero."""
     rng = np.random.default_rng(11)
     dx = 0.01
@@ -104,7 +105,7 @@ def test_total_momentum_is_conserved(device, scheme, muscl):
     state.x.assign(np.concatenate([x, np.zeros((model.n_total - len(x), 2))]).astype(np.float32))
     S = rng.normal(scale=1e7, size=(len(x), 2, 2))
     state.S.assign((0.5 * (S + S.transpose(0, 2, 1))).astype(np.float32))
-    solver = Solver(model, get_scheme(scheme, muscl))
+    solver = Solver(model, get_scheme(scheme, muscl, gradient, momentum))
     solver.evaluate(state)
     f = model.mass_host[:, None] * solver.rates.dv.numpy()[: len(x)]
     assert np.linalg.norm(f.sum(axis=0)) < 1e-5 * np.abs(f).sum()

@@ -25,8 +25,15 @@ def main():
     p.add_argument("--h-over-dx", type=float, default=1.5)
     p.add_argument("--scheme", default="delta")
     p.add_argument("--muscl", default="none")
+    p.add_argument("--gradient", default="linear", help="linear | quadratic")
+    p.add_argument("--momentum", default="paper", help="paper | consistent")
     p.add_argument("--device", default="cpu")
+    p.add_argument("--floor", type=float, default=None)
+    p.add_argument("--cfl", type=float, default=0.3)
     a = p.parse_args()
+    if a.floor is not None:
+        import warpsph.renormalisation as R
+        R.EIG_FLOOR_QUADRATIC = a.floor
     wp.config.quiet = True
     steel = Material("steel", 7800.0, 200e9, 0.3)
     L, H = 0.5, 0.04
@@ -43,7 +50,7 @@ def main():
     v[:, 1] = 0.3 * mode(x[:, 0]) / mode(L)
     st, other = model.state(v=v), State(model.n_total, model.device)
     other.assign(st)
-    solver = Solver(model, get_scheme(a.scheme, a.muscl))
+    solver = Solver(model, get_scheme(a.scheme, a.muscl, a.gradient, a.momentum), cfl=a.cfl)
     dt = solver.stable_dt(st)
     solver.set_dt(dt)
     T = 2 * np.pi / (k * k * np.sqrt(steel.plane_strain_modulus * H**3 / 12 / (steel.density * H)))
@@ -57,7 +64,7 @@ def main():
         ws.append(float(st.u.numpy()[tip, 1].mean()))
     cr = zero_crossings(np.array(ts), np.array(ws))
     Tm = 2 * (cr[-1] - cr[0]) / (len(cr) - 1) if len(cr) > 1 else float("nan")
-    print(f"free-free H/dx {a.resolution} h/dx {a.h_over_dx} {a.scheme}+{a.muscl} on {a.device}: "
+    print(f"free-free H/dx {a.resolution} h/dx {a.h_over_dx} {solver.scheme.label} on {a.device}: "
           f"T_theory {T * 1e3:.4f} ms, T {Tm * 1e3:.4f} ms, error {100 * (Tm / T - 1):+.2f} %")
 
 

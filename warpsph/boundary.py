@@ -13,7 +13,8 @@ mirror image x_g = x_i - 2 ((x_i - x_S) . n) n with
 
 After the renormalisation pass the ghosts also receive the mirrored gradients of their
 sources (needed by the delta term and MUSCL on the neighbour side): with R = I - 2 n n^T,
-grad phi_g = R grad phi_i for scalars, grad U_g = R (grad U_i) R (free-slip) or
+L_g = R L_i R and K_g = R K_i T (T maps the quadratic terms q(d) to q(R d)) for the
+consistent momentum sum, grad phi_g = R grad phi_i for scalars, grad U_g = R (grad U_i) R (free-slip) or
 -(grad U_i) R (no-slip), and grad sigma_g = (grad sigma_i) R since sigma_g = sigma_i.
 Unused slots have zero mass (they contribute nothing) and sit at a parking position.
 """
@@ -100,6 +101,13 @@ def mirror_gradients(count: wp.array(dtype=wp.int32), source: wp.array(dtype=wp.
     i = source[g]
     n = wall_normal[wall_of[g]]
     R = wp.identity(n=2, dtype=float) - 2.0 * wp.outer(n, n)
+    a = R[0, 0]
+    b = R[0, 1]
+    c = R[1, 1]
+    T = wp.mat33(a * a, 2.0 * a * b, b * b, a * b, a * c + b * b, b * c, b * b, 2.0 * b * c, c * c)  # q(R d) = T q(d)
+    f.L[k] = R * f.L[i] * R
+    f.K[k] = R * f.K[i] * T
+    f.L[k] = R * f.L[i] * R
     f.grad_rho[k] = R * f.grad_rho[i]
     f.grad_p[k] = R * f.grad_p[i]
     if wall_no_slip[wall_of[g]] == 1:

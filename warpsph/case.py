@@ -20,7 +20,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-from .schemes import MUSCL_OPTIONS
+from .schemes import GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_SCHEMES
 
 
 class CaseError(ValueError):
@@ -64,6 +64,10 @@ COMMON = {
     "solver": {
         "scheme": Key(str, "delta", lambda v: v in MUSCL_OPTIONS, "one of " + ", ".join(MUSCL_OPTIONS)),
         "muscl": Key(str, "none", doc="MUSCL option: none | pu (riemann_p) | test1, test2 (riemann_sigma)"),
+        "gradient": Key(str, "linear", lambda v: v in GRADIENT_OPTIONS, "one of " + ", ".join(GRADIENT_OPTIONS),
+                        "renormalised-gradient fit: linear (eq. 19-20) | quadratic (docs/PHYSICS.md)"),
+        "momentum": Key(str, "paper", lambda v: v in MOMENTUM_OPTIONS, "one of " + ", ".join(MOMENTUM_OPTIONS),
+                        "central sums: paper (eq. 16-17, 28-29, 42-43) | consistent (docs/PHYSICS.md)"),
         "alpha": Key(float, 0.5, _nonneg, ">= 0", "delta-SPH artificial viscosity"),
         "delta": Key(float, 0.1, _nonneg, ">= 0", "delta-SPH density diffusion"),
         "cfl": Key(float, 0.3, lambda v: 0 < v <= 1.0, "in (0, 1]", "Courant number on c_l + |U|"),
@@ -196,6 +200,12 @@ def validate(raw: dict, overrides: dict | None = None, path: Path | None = None,
         if s["muscl"] not in MUSCL_OPTIONS[s["scheme"]]:
             problems.append(f"solver.muscl = {s['muscl']!r} is not available for scheme {s['scheme']!r}; "
                             f"choose one of {', '.join(MUSCL_OPTIONS[s['scheme']])}")
+        if s["gradient"] == "quadratic" and s["scheme"] not in QUADRATIC_SCHEMES:
+            problems.append(f"solver.gradient = 'quadratic' is available for scheme {' or '.join(QUADRATIC_SCHEMES)} "
+                            f"only (measured unstable with {s['scheme']!r}, docs/PHYSICS.md)")
+        if s["gradient"] == "quadratic" and s["cfl"] > QUADRATIC_MAX_CFL:
+            problems.append(f"solver.cfl = {s['cfl']} is above {QUADRATIC_MAX_CFL}, the measured stability limit "
+                            f"with solver.gradient = 'quadratic'")
         if out["time"]["probe_interval"] > out["time"]["end"]:
             problems.append("time.probe_interval is longer than time.end")
         problems += SCENES[scene].check(out)

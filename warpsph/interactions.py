@@ -3,8 +3,11 @@
 One skeleton for every scheme: the per-pair physics is the scheme's flux ``@wp.func``
 (`schemes.py`), inlined at kernel-build time through ``wp.static``. After the loop the
 stress rates follow from grad U: eq. 30 (computed in the renormalisation pass) for plain,
-delta and Riemann-p, or eq. 45 (accumulated here from the interface velocities) for
-Riemann-sigma.
+delta and Riemann-p, or eq. 45 for Riemann-sigma. Eq. 45, sum_j 2 (U*_ij - U_i) (x) L_i grad
+W_ij V_j, is evaluated as the renormalised grad U plus sum_j 2 (U*_ij - (U_i + U_j)/2) (x)
+g_ij V_j: the same sum (the mean part is the renormalised gradient), written so that it
+holds for the quadratic gradient fit too. Under the consistent momentum option the
+continuity's central part is -rho_i tr(grad U_i), from the same gradient as the strain.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import warp as wp
 
 from .fields import Fields, PairParams
 from .model import FREE
+from .renormalisation import gradient_weight, quadratic_terms
 from .smoothing import smoothing_funcs
 from .stress import deviatoric_rate, volumetric_rate
 
@@ -24,6 +28,7 @@ def rates_kernel(scheme, dim: int = 2):
     _, F = smoothing_funcs(dim)
     flux = scheme.flux
     faces = scheme.grad_v_from_faces
+    consistent = scheme.consistent
 
     @wp.kernel(module="unique")
     def rates(
@@ -39,11 +44,11 @@ def rates_kernel(scheme, dim: int = 2):
     ):
         i = wp.tid()
         xi = f.x[i]
-        vi = f.v[i]
         Li = f.L[i]
+        Ki = f.K[i]
         acc_rho = float(0.0)
         acc = wp.vec2()
-        gv = wp.mat22()
+        gv = f.grad_v[i]
         for j in wp.hash_grid_query(grid, wp.vec3(xi[0], xi[1], 0.0), prm.radius):
             x_ji = f.x[j] - xi
             r = wp.length(x_ji)
@@ -54,9 +59,10 @@ def rates_kernel(scheme, dim: int = 2):
                 acc_rho += fl.drho
                 acc += fl.acc
                 if wp.static(faces):
-                    gv += wp.outer(2.0 * (fl.face_v - vi), Li * gW) * Vj
-        if wp.static(not faces):
-            gv = f.grad_v[i]
+                    g_ij = gradient_weight(Li, Ki, gW, (wp.length(gW) / r) * quadratic_terms(x_ji, prm.h))
+                    gv += wp.outer(2.0 * fl.face_dv, g_ij) * Vj
+        if wp.static(consistent):
+            acc_rho -= f.rho[i] * wp.trace(f.grad_v[i])
         m = f.materials[f.material[i]]
         if kind[i] == FREE:
             acc += body_force

@@ -12,6 +12,19 @@ def central_stress_force(sig_i: wp.mat22, sig_j: wp.mat22, rho_i: float, gW: wp.
 
 
 @wp.func
+def consistent_stress_force(sig_i: wp.mat22, g_ij: wp.vec2, sig_j: wp.mat22, g_ji: wp.vec2, rho_i: float,
+                            Vj: float) -> wp.vec2:
+    """(sigma_i g_ij - sigma_j g_ji) V_j / rho_i, with g_ij the pair weight of i's gradient.
+
+    The force that conserves the strain energy sum_i V_i sigma_i : eps_i / 2 of strains
+    taken from the renormalised gradient (-dE/du_i); with the linear fit, g_ij = L_i grad_i
+    W_ij and g_ji = -L_j grad_i W_ij, the kernel-gradient-corrected sum
+    (sigma_i L_i + sigma_j L_j) grad W_ij. Antisymmetric in i, j: momentum is conserved.
+    """
+    return (sig_i * g_ij - sig_j * g_ji) * (Vj / rho_i)
+
+
+@wp.func
 def artificial_viscosity(v_i: wp.vec2, v_j: wp.vec2, x_ji: wp.vec2, r: float, gW: wp.vec2,
                          Vj: float, rho_i: float, coef: float) -> wp.vec2:
     """alpha h c0 rho0 / rho_i pi_ij grad W_ij V_j, eq. 17 and 21; coef = alpha h c0 rho0."""

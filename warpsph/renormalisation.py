@@ -8,11 +8,35 @@ and the raw gradient sums of the fields the scheme needs (density for the delta 
 pressure, velocity and stress for MUSCL slopes; velocity for eq. 30), then multiplies them
 by L_i. M is symmetric because grad W is radial, so L g equals L^T g.
 
+The renormalised gradient is the weighted least-squares fit of a linear field with weights
+w_ij = -F(r_ij) V_j >= 0 (grad_i W_ij V_j = w_ij d_ij, d_ij = x_j - x_i): exact for linear
+fields, but at a truncated support (free surface) the second-order Taylor terms do not
+cancel and the gradient of a quadratic field is evaluated at the centroid of the support
+rather than at the particle (one particle row inside a flat surface with h/dx = 1.5 sees the
+strain of a bending beam 0.37 dx too close to the neutral axis). That O(h) error softens a
+bending beam by tens of per cent (docs/PHYSICS.md).
+
+``gradient = "quadratic"`` fits a quadratic instead: with q(d) = (dx^2, dx dy, dy^2)/h the
+normal equations [[M, B], [B^T, Q]] [g; c] = [b1; b2] are reduced to the gradient by the
+Schur complement,
+
+    K = B Q^-1,   S = M - K B^T,   g = S^-1 (b1 - K b2),
+
+so the pair weight of the gradient becomes S^-1 (grad W_ij - w_ij K q(d_ij)) V_j. On a
+full, symmetric support B = 0, K = 0 and S = M: the interior stencil is unchanged. The pass
+stores S^-1 in ``L`` and K in ``K``, which the consistent momentum sum (`momentum.py`) needs.
+Only grad U (the strain rate) is fitted this way; measured on the beam (docs/PHYSICS.md), a
+quadratic-fit density gradient in the delta term damps the beam (amplitude ratio 0.78 per
+period at H/dx = 6) and quadratic MUSCL slopes destabilise the Riemann schemes.
+Q is regularised by 1e-4 tr(Q) (the quadratic part then fades out smoothly where the
+support is too sparse to fit it).
+
 Guarded inverse: near free surfaces and corners the support is truncated and M loses rank.
-M is inverted through its eigen-decomposition with eigenvalues clamped from below at
-``EIG_FLOOR`` (0.25; the interior value is 1, a flat free surface gives about 0.5 in the
-normal direction), so the correction never amplifies a gradient by more than 4 and an
-isolated particle gets a finite L.
+M is inverted through its eigen-decomposition with eigenvalues clamped from below (0.25
+for the linear fit, whose interior value is 1 and flat-surface value about 0.5; 0.02 for
+the quadratic fit's Schur complement, whose flat-surface normal eigenvalue is 0.053 and
+corner value 0.035 at h/dx = 1.5, the one-sided second-order stencil), so an isolated
+particle gets a finite L.
 """
 
 from __future__ import annotations
@@ -21,15 +45,33 @@ import functools
 
 import warp as wp
 
-from .fields import Fields, mat42
+from .fields import Fields, mat23, mat42
 from .smoothing import smoothing_funcs
 from .stress import sigma4
 
-EIG_FLOOR = 0.25
+EIG_FLOOR = 0.25  #: linear fit
+EIG_FLOOR_QUADRATIC = 0.02  #: Schur complement of the quadratic fit
+Q_REGULARISATION = 1.0e-4
 
 
 @wp.func
-def guarded_inverse(M: wp.mat22) -> wp.mat22:
+def quadratic_terms(d: wp.vec2, h: float) -> wp.vec3:
+    """q(d) = (dx^2, dx dy, dy^2) / h, the second-order monomials of the quadratic fit [m]."""
+    return wp.vec3(d[0] * d[0], d[0] * d[1], d[1] * d[1]) / h
+
+
+@wp.func
+def gradient_weight(L: wp.mat22, K: mat23, gW: wp.vec2, q: wp.vec3) -> wp.vec2:
+    """Pair weight of the renormalised gradient, grad phi_i = sum_j (phi_j - phi_i) weight V_j.
+
+    ``gW`` = grad_i W_ij, ``q`` = w q(d_ij) with w = -F(r_ij) (so gW = w d_ij); K = 0 for the
+    linear fit, where this is L_i grad_i W_ij (eq. 19).
+    """
+    return L * (gW - K * q)
+
+
+@wp.func
+def guarded_inverse(M: wp.mat22, floor: float) -> wp.mat22:
     a = M[0, 0]
     b = 0.5 * (M[0, 1] + M[1, 0])
     d = M[1, 1]
@@ -37,7 +79,7 @@ def guarded_inverse(M: wp.mat22) -> wp.mat22:
     rad = wp.sqrt(0.25 * (a - d) * (a - d) + b * b)
     l1 = mean + rad
     l2 = mean - rad
-    if l2 >= EIG_FLOOR:
+    if l2 >= floor:
         det = a * d - b * b
         return wp.mat22(d / det, -b / det, -b / det, a / det)
     q = wp.vec2(1.0, 0.0)  # eigenvector of l1
@@ -47,12 +89,17 @@ def guarded_inverse(M: wp.mat22) -> wp.mat22:
         else:
             q = wp.normalize(wp.vec2(b, l1 - a))
     r = wp.vec2(-q[1], q[0])
-    return (1.0 / wp.max(l1, EIG_FLOOR)) * wp.outer(q, q) + (1.0 / wp.max(l2, EIG_FLOOR)) * wp.outer(r, r)
+    return (1.0 / wp.max(l1, floor)) * wp.outer(q, q) + (1.0 / wp.max(l2, floor)) * wp.outer(r, r)
 
 
 @functools.cache
-def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, dim: int = 2):
-    """Kernel factory: L_i, grad U (always) and the gradients selected at build time."""
+def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool, dim: int = 2):
+    """Kernel factory: L_i (and K_i), grad U (always) and the gradients selected at build time.
+
+    With ``quadratic`` only grad U (the strain rate, eq. 30) comes from the quadratic fit;
+    the density, pressure and stress gradients (delta term, MUSCL slopes) keep the linear
+    fit of eq. 19-20, with which the delta term vanishes for linear fields.
+    """
     _, F = smoothing_funcs(dim)
 
     @wp.kernel(module="unique")
@@ -65,33 +112,50 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, dim: int = 2
         gr = wp.vec2()
         gp = wp.vec2()
         gs = mat42()
+        B = mat23()
+        Q = wp.mat33()
+        gv2 = mat23()
         si = sigma4(f.p[i], f.S[i])
         for j in wp.hash_grid_query(grid, wp.vec3(xi[0], xi[1], 0.0), radius):
-            xij = xi - f.x[j]
-            r = wp.length(xij)
+            d = f.x[j] - xi
+            r = wp.length(d)
             if j != i and r < radius and f.mass[j] > 0.0:
-                gW = F(r, h) * (f.mass[j] / f.rho[j]) * xij  # grad_i W_ij V_j
-                M += wp.outer(-xij, gW)
-                gv += wp.outer(f.v[j] - vi, gW)
+                w = -F(r, h) * (f.mass[j] / f.rho[j])
+                gW = w * d  # grad_i W_ij V_j
+                M += wp.outer(d, gW)
+                dv = f.v[j] - vi
+                gv += wp.outer(dv, gW)
                 if wp.static(need_rho):
                     gr += (f.rho[j] - f.rho[i]) * gW
                 if wp.static(need_p):
                     gp += (f.p[j] - f.p[i]) * gW
                 if wp.static(need_sigma):
                     gs += wp.outer(sigma4(f.p[j], f.S[j]) - si, gW)
-        Li = guarded_inverse(M)
+                if wp.static(quadratic):
+                    q = quadratic_terms(d, h)
+                    B += wp.outer(d, w * q)
+                    Q += wp.outer(q, w * q)
+                    gv2 += wp.outer(dv, w * q)
+        L_lin = guarded_inverse(M, EIG_FLOOR)
+        Li = L_lin
+        if wp.static(quadratic):
+            reg = Q_REGULARISATION * wp.trace(Q) + 1.0e-30
+            K = B * wp.inverse(Q + reg * wp.identity(n=3, dtype=float))
+            Li = guarded_inverse(M - K * wp.transpose(B), EIG_FLOOR_QUADRATIC)
+            f.K[i] = K
+            gv -= gv2 * wp.transpose(K)
         f.L[i] = Li
         f.grad_v[i] = gv * Li
         if wp.static(need_rho):
-            f.grad_rho[i] = Li * gr
+            f.grad_rho[i] = L_lin * gr
         if wp.static(need_p):
-            f.grad_p[i] = Li * gp
+            f.grad_p[i] = L_lin * gp
         if wp.static(need_sigma):
-            f.grad_sigma[i] = gs * Li
+            f.grad_sigma[i] = gs * L_lin
 
     return renormalise
 
 
 def launch_renormalise(scheme, grid, fields: Fields, h: float, radius: float, n: int, device):
-    k = gradient_kernel(scheme.need_grad_rho, scheme.need_grad_p, scheme.need_grad_sigma)
+    k = gradient_kernel(scheme.need_grad_rho, scheme.need_grad_p, scheme.need_grad_sigma, scheme.gradient == "quadratic")
     wp.launch(k, dim=n, inputs=[grid.id, fields, h, radius], device=device)

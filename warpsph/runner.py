@@ -73,7 +73,7 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
 
     s = case.data["solver"]
     t_cfg = case.data["time"]
-    scheme = get_scheme(s["scheme"], s["muscl"])
+    scheme = get_scheme(s["scheme"], s["muscl"], s["gradient"], s["momentum"])
     scene = build_scene(case, dev)
     model = scene.model
     solver = Solver(model, scheme, alpha=s["alpha"], delta=s["delta"], cfl=s["cfl"], bounds=scene.bounds,

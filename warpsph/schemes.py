@@ -20,7 +20,9 @@ import warp as wp
 
 from .continuity import central_density_rate, delta_diffusion, interface_density_rate
 from .fields import Fields, PairFlux, PairParams
-from .momentum import artificial_viscosity, central_stress_force, interface_pressure_force, interface_traction_force
+from .renormalisation import gradient_weight, quadratic_terms
+from .momentum import (artificial_viscosity, central_stress_force, consistent_stress_force, interface_pressure_force,
+                       interface_traction_force)
 from .riemann import muscl_scalar, muscl_vec2, muscl_vec4, solve_pressure, solve_stress
 from .stress import cauchy, eos_density, sigma4
 
@@ -30,6 +32,10 @@ MUSCL_OPTIONS = {
     "riemann_p": ("none", "pu"),
     "riemann_sigma": ("none", "test1", "test2"),
 }
+GRADIENT_OPTIONS = ("linear", "quadratic")
+MOMENTUM_OPTIONS = ("paper", "consistent")
+QUADRATIC_SCHEMES = ("plain", "delta")
+QUADRATIC_MAX_CFL = 0.2  #: measured stability limit of the quadratic fit with the midpoint stepper
 
 
 @dataclass(frozen=True)
@@ -42,33 +48,55 @@ class Scheme:
     need_grad_sigma: bool
     grad_v_from_faces: bool  #: grad U from the interface velocities (eq. 45) instead of eq. 30
     stress_pressure: bool  #: solid pressure from the stress update (eq. 6) instead of the EOS
+    gradient: str = "linear"  #: renormalised gradient fit: "linear" (eq. 19-20) or "quadratic"
+    momentum: str = "paper"  #: "paper" sums or the "consistent" (energy-conserving) central part
+
+    @property
+    def consistent(self) -> bool:
+        return self.momentum == "consistent"
 
     @property
     def label(self) -> str:
-        return self.name if self.muscl == "none" else f"{self.name}+{self.muscl}"
+        base = self.name if self.muscl == "none" else f"{self.name}+{self.muscl}"
+        extras = [o for o, default in ((self.gradient, "linear"), (self.momentum, "paper")) if o != default]
+        return base + (f"[{','.join(extras)}]" if extras else "")
 
 
-def _central_flux(diffusive: bool):
+@wp.func
+def pair_weights(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, f: Fields, prm: PairParams) -> wp.mat22:
+    """Rows: g_ij and g_ji, the pair weights of i's and j's renormalised gradients."""
+    wq = (wp.length(gW) / r) * quadratic_terms(x_ji, prm.h)
+    g_ij = gradient_weight(f.L[i], f.K[i], gW, wq)
+    g_ji = gradient_weight(f.L[j], f.K[j], -gW, wq)
+    return wp.mat22(g_ij[0], g_ij[1], g_ji[0], g_ji[1])
+
+
+def _central_flux(diffusive: bool, consistent: bool):
     @wp.func
     def flux(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, f: Fields, prm: PairParams) -> PairFlux:
         m = f.materials[f.material[i]]
         rho_i = f.rho[i]
         v_i = f.v[i]
         v_j = f.v[j]
+        sig_i = cauchy(f.p[i], f.S[i])
+        sig_j = cauchy(f.p[j], f.S[j])
         out = PairFlux()
-        out.drho = central_density_rate(rho_i, v_i, v_j, gW, Vj)
-        out.acc = central_stress_force(cauchy(f.p[i], f.S[i]), cauchy(f.p[j], f.S[j]), rho_i, gW, Vj)
+        if wp.static(consistent):
+            g = pair_weights(i, j, x_ji, r, gW, f, prm)
+            out.acc = consistent_stress_force(sig_i, g[0], sig_j, g[1], rho_i, Vj)
+        else:
+            out.drho = central_density_rate(rho_i, v_i, v_j, gW, Vj)
+            out.acc = central_stress_force(sig_i, sig_j, rho_i, gW, Vj)
         if wp.static(diffusive):
             out.drho += delta_diffusion(rho_i, f.rho[j], f.grad_rho[i], f.grad_rho[j], x_ji, r, gW, Vj,
                                         prm.delta * prm.h * m.c0)
             out.acc += artificial_viscosity(v_i, v_j, x_ji, r, gW, Vj, rho_i, prm.alpha * prm.h * m.c0 * m.rho0)
-        out.face_v = 0.5 * (v_i + v_j)
         return out
 
     return flux
 
 
-def _riemann_p_flux(muscl: str):
+def _riemann_p_flux(muscl: str, consistent: bool):
     pu = muscl == "pu"
 
     @wp.func
@@ -91,18 +119,25 @@ def _riemann_p_flux(muscl: str):
             rhoL = eos_density(pL, mi)
             rhoR = eos_density(pR, mj)
         star = solve_pressure(wp.dot(vL, e), pL, rhoL * mi.c0, wp.dot(vR, e), pR, rhoR * mj.c0)
+        vbar = 0.5 * (f.v[i] + f.v[j])
         out = PairFlux()
-        out.face_v = star[0] * e
-        out.drho = interface_density_rate(f.rho[i], f.v[i], out.face_v, gW, Vj)
-        out.acc = interface_pressure_force(star[1], f.rho[i], gW, Vj)
-        if mi.fluid == 0:
-            out.acc += ((f.S[i] + f.S[j]) * gW) * (Vj / f.rho[i])
+        out.face_dv = (star[0] - wp.dot(vbar, e)) * e
+        if wp.static(consistent):
+            g = pair_weights(i, j, x_ji, r, gW, f, prm)
+            out.acc = consistent_stress_force(cauchy(f.p[i], f.S[i]), g[0], cauchy(f.p[j], f.S[j]), g[1], f.rho[i], Vj)
+            out.acc += interface_pressure_force(star[1] - 0.5 * (f.p[i] + f.p[j]), f.rho[i], gW, Vj)
+            out.drho = interface_density_rate(f.rho[i], vbar, star[0] * e, gW, Vj)
+        else:
+            out.drho = interface_density_rate(f.rho[i], f.v[i], star[0] * e, gW, Vj)
+            out.acc = interface_pressure_force(star[1], f.rho[i], gW, Vj)
+            if mi.fluid == 0:
+                out.acc += ((f.S[i] + f.S[j]) * gW) * (Vj / f.rho[i])
         return out
 
     return flux
 
 
-def _riemann_sigma_flux(muscl: str):
+def _riemann_sigma_flux(muscl: str, consistent: bool):
     test1 = muscl == "test1"
     test2 = muscl == "test2"
     diag = wp.vec4(1.0, 1.0, 0.0, 1.0)
@@ -138,24 +173,50 @@ def _riemann_sigma_flux(muscl: str):
         star = solve_stress(e, vL, wp.mat22(sL[0], sL[2], sL[2], sL[1]), rhoL * mi.cl, rhoL * mi.ct,
                             vR, wp.mat22(sR[0], sR[2], sR[2], sR[1]), rhoR * mj.cl, rhoR * mj.ct)
         vbar = 0.5 * (f.v[i] + f.v[j])
+        traction = wp.vec2(star[1], star[2])
         out = PairFlux()
-        out.face_v = vbar + (star[0] - wp.dot(vbar, e)) * e
-        out.drho = interface_density_rate(f.rho[i], f.v[i], star[0] * e, gW, Vj)
-        out.acc = interface_traction_force(wp.vec2(star[1], star[2]), f.rho[i], wp.dot(gW, e), Vj)
+        out.face_dv = (star[0] - wp.dot(vbar, e)) * e
+        if wp.static(consistent):
+            sig_i = cauchy(f.p[i], f.S[i])
+            sig_j = cauchy(f.p[j], f.S[j])
+            g = pair_weights(i, j, x_ji, r, gW, f, prm)
+            out.acc = consistent_stress_force(sig_i, g[0], sig_j, g[1], f.rho[i], Vj)
+            out.acc += interface_traction_force(traction - 0.5 * ((sig_i + sig_j) * e), f.rho[i], wp.dot(gW, e), Vj)
+            out.drho = interface_density_rate(f.rho[i], vbar, star[0] * e, gW, Vj)
+        else:
+            out.drho = interface_density_rate(f.rho[i], f.v[i], star[0] * e, gW, Vj)
+            out.acc = interface_traction_force(traction, f.rho[i], wp.dot(gW, e), Vj)
         return out
 
     return flux
 
 
 @functools.cache
-def get_scheme(name: str, muscl: str = "none") -> Scheme:
-    """The scheme ``name`` with MUSCL option ``muscl``; ValueError for unknown combinations."""
+def get_scheme(name: str, muscl: str = "none", gradient: str = "linear", momentum: str = "paper") -> Scheme:
+    """The scheme ``name`` with MUSCL option ``muscl``; ValueError for unknown combinations.
+
+    ``gradient`` and ``momentum`` select the consistency corrections of docs/PHYSICS.md
+    (not in the paper): a quadratic renormalised-gradient fit, and the energy-consistent
+    central part of the momentum and continuity sums (the scheme's own stabilisation,
+    delta terms or Riemann dissipation, is added unchanged).
+    """
     if name not in MUSCL_OPTIONS:
         raise ValueError(f"unknown scheme {name!r}; choose one of {', '.join(MUSCL_OPTIONS)}")
     if muscl not in MUSCL_OPTIONS[name]:
         raise ValueError(f"scheme {name!r} has no MUSCL option {muscl!r}; choose one of {', '.join(MUSCL_OPTIONS[name])}")
+    if gradient not in GRADIENT_OPTIONS:
+        raise ValueError(f"unknown gradient {gradient!r}; choose one of {', '.join(GRADIENT_OPTIONS)}")
+    if momentum not in MOMENTUM_OPTIONS:
+        raise ValueError(f"unknown momentum {momentum!r}; choose one of {', '.join(MOMENTUM_OPTIONS)}")
+    if gradient == "quadratic" and name not in QUADRATIC_SCHEMES:
+        raise ValueError(f"gradient 'quadratic' is available for {' and '.join(QUADRATIC_SCHEMES)} only: with the "
+                         f"Riemann schemes it was measured unstable (docs/PHYSICS.md)")
+    c = momentum == "consistent"
     if name in ("plain", "delta"):
-        return Scheme(name, muscl, _central_flux(name == "delta"), name == "delta", False, False, False, False)
+        return Scheme(name, muscl, _central_flux(name == "delta", c), name == "delta", False, False, False, False,
+                      gradient, momentum)
     if name == "riemann_p":
-        return Scheme(name, muscl, _riemann_p_flux(muscl), False, muscl == "pu", False, False, False)
-    return Scheme(name, muscl, _riemann_sigma_flux(muscl), muscl == "test1", False, muscl != "none", True, True)
+        return Scheme(name, muscl, _riemann_p_flux(muscl, c), False, muscl == "pu", False, False, False,
+                      gradient, momentum)
+    return Scheme(name, muscl, _riemann_sigma_flux(muscl, c), muscl == "test1", False, muscl != "none", True, True,
+                  gradient, momentum)

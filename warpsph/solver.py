@@ -13,7 +13,7 @@ import numpy as np
 import warp as wp
 
 from .boundary import Ghosts
-from .fields import PairParams, make_fields, mat42
+from .fields import PairParams, make_fields, mat23, mat42
 from .integrate import launch_advance
 from .interactions import launch_rates
 from .model import Model, State
@@ -27,6 +27,7 @@ class Scratch:
 
     def __init__(self, n, device):
         self.L = wp.zeros(n, dtype=wp.mat22, device=device)
+        self.K = wp.zeros(n, dtype=mat23, device=device)
         self.grad_rho = wp.zeros(n, dtype=wp.vec2, device=device)
         self.grad_p = wp.zeros(n, dtype=wp.vec2, device=device)
         self.grad_v = wp.zeros(n, dtype=wp.mat22, device=device)
