@@ -1,8 +1,11 @@
 """Case files: TOML, validated against a schema, with ``--set section.key=value`` overrides
 and an explicit hook file for formulas (a few lines of Python next to the case).
 
-Every problem found is reported at once in a :class:`CaseError`; unknown keys are rejected
-with the nearest valid name.
+Every problem found is reported at once in a :class:`CaseError`, one line each: wrong types,
+values out of range, unknown sections and keys (with the nearest valid name), missing
+sections and required keys, and inconsistent combinations (a fixed time step above the
+acoustic limit cfl h / c_l, output intervals that do not fit the probe interval, hook
+functions that do not exist). Nothing here compiles a Warp kernel.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ class Key:
     check: Callable[[Any], bool] | None = None
     rule: str = ""  # what check demands, for the message
     doc: str = ""
+    hook: bool = False  # a non-empty value names a function in the case's hooks file
 
 
 def _pos(v):
@@ -48,9 +52,17 @@ def _nonneg(v):
     return v >= 0
 
 
+def _file_name(v):
+    return bool(v) and not any(c in v for c in "/\\:") and v not in (".", "..")
+
+
+def _growth(v):
+    return v == 0 or v > 1
+
+
 COMMON = {
     "case": {
-        "name": Key(str, "case", doc="run name"),
+        "name": Key(str, "case", _file_name, "a non-empty file name (no '/', '\\' or ':')", "run name"),
         "scene": Key(str, doc="scene builder: beam"),
         "hooks": Key(str, "", doc="Python file (relative to the case) with the formula functions"),
     },
@@ -59,15 +71,23 @@ COMMON = {
         "dt": Key(float, 0.0, _nonneg, ">= 0", "fixed time step [s]; 0 = acoustic CFL"),
         "probe_interval": Key(float, 1.0e-5, _pos, "> 0", "probe sampling interval [s]"),
         "snapshot_interval": Key(float, 0.0, _nonneg, ">= 0", "snapshot interval [s]; 0 = first and last only"),
+        "checkpoint_interval": Key(float, 0.0, _nonneg, ">= 0",
+                                   "checkpoint interval [s]; 0 = with every snapshot (and always at the end)"),
         "progress_interval": Key(float, 5.0, _pos, "> 0", "wall seconds between progress lines"),
     },
     "solver": {
         "scheme": Key(str, "delta", lambda v: v in MUSCL_OPTIONS, "one of " + ", ".join(MUSCL_OPTIONS)),
         "muscl": Key(str, "none", doc="MUSCL option: none | pu (riemann_p) | test1, test2 (riemann_sigma)"),
-        "alpha": Key(float, 0.5, _nonneg, ">= 0", "delta-SPH artificial viscosity"),
-        "delta": Key(float, 0.1, _nonneg, ">= 0", "delta-SPH density diffusion"),
+        "alpha": Key(float, 0.5, lambda v: 0 <= v <= 1, "in [0, 1] (the time step covers the viscous limit up to 1)",
+                     "delta-SPH artificial viscosity"),
+        "delta": Key(float, 0.1, lambda v: 0 <= v <= 1, "in [0, 1] (the time step covers the diffusive limit up to 1)",
+                     "delta-SPH density diffusion"),
         "cfl": Key(float, 0.3, lambda v: 0 < v <= 1.0, "in (0, 1]", "Courant number on c_l + |U|"),
         "h_over_dx": Key(float, 1.5, lambda v: 1.0 <= v <= 3.0, "in [1, 3]", "smoothing length / spacing"),
+    },
+    "run": {
+        "max_energy_growth": Key(float, 100.0, _growth, "0 (off) or > 1",
+                                 "guard: stop when the kinetic energy exceeds this multiple of its early maximum"),
     },
 }
 
@@ -137,11 +157,7 @@ def _typename(t):
     return {float: "a number", int: "an integer", str: "a string", bool: "true or false"}.get(t, str(t))
 
 
-def validate(raw: dict, overrides: dict | None = None, path: Path | None = None, text: str = "") -> Case:
-    from .scenes import SCENES
-
-    problems = []
-    data = copy.deepcopy(raw)
+def _apply_overrides(data: dict, overrides: dict, problems: list):
     for dotted, value in (overrides or {}).items():
         if "." not in dotted:
             problems.append(f"--set {dotted}: expected section.key=value")
@@ -153,12 +169,90 @@ def validate(raw: dict, overrides: dict | None = None, path: Path | None = None,
             continue
         data[sec][key] = value
 
+
+def _check_section(sec: str, given, keys: dict, out: dict, problems: list):
+    """Type and range of every key of one section; fills ``out`` with values and defaults."""
+    required = [k for k, spec in keys.items() if spec.default is None]
+    if given is None:
+        if required:
+            problems.append(f"section [{sec}] is missing; it needs {', '.join(required)}")
+            return
+        given = {}
+    for k in given:
+        if k not in keys:
+            problems.append(f"unknown key {sec}.{k}{_nearest(k, keys)}")
+    for k, spec in keys.items():
+        if k not in given:
+            if spec.default is None:
+                problems.append(f"{sec}.{k} is required ({spec.doc})" if spec.doc else f"{sec}.{k} is required")
+            else:
+                out[k] = spec.default
+            continue
+        try:
+            v = _coerce(given[k], spec)
+        except TypeError:
+            problems.append(f"{sec}.{k} must be {_typename(spec.type)}, got {given[k]!r}")
+            continue
+        if spec.check is not None and not spec.check(v):
+            problems.append(f"{sec}.{k} = {v!r}: must be {spec.rule}")
+            continue
+        out[k] = v
+
+
+def _check_time(out: dict, acoustic) -> list:
+    """Output intervals against the run length and the probe interval; fixed dt against the CFL limit."""
+    t, s = out["time"], out["solver"]
+    problems = []
+    if t["probe_interval"] > t["end"]:
+        problems.append("time.probe_interval is longer than time.end")
+    for k in ("snapshot_interval", "checkpoint_interval"):
+        if 0 < t[k] < t["probe_interval"]:
+            problems.append(f"time.{k} = {t[k]:g} s is shorter than time.probe_interval = {t['probe_interval']:g} s "
+                            "(outputs happen at probe times); use 0 or a multiple of it")
+    if t["dt"] > 0:
+        if t["dt"] > 0.5 * t["probe_interval"]:
+            problems.append(f"time.dt = {t['dt']:g} s must be at most half of time.probe_interval "
+                            f"({0.5 * t['probe_interval']:g} s): a probe interval holds an even number of steps")
+        if acoustic is not None:
+            h, c = acoustic(out)
+            limit = s["cfl"] * h / c
+            if t["dt"] > limit * (1 + 1e-9):
+                problems.append(f"time.dt = {t['dt']:g} s exceeds the acoustic limit solver.cfl h / c_l = "
+                                f"{s['cfl']:g} x {h:.4g} m / {c:.5g} m/s = {limit:.4g} s")
+    return problems
+
+
+def _check_hooks(out: dict, schema: dict, path: Path | None) -> list:
+    """Every hook key names a function that exists in case.hooks."""
+    named = [f"{sec}.{k}" for sec, keys in schema.items() for k, spec in keys.items()
+             if spec.hook and out.get(sec, {}).get(k)]
+    if not named:
+        return []
+    probe = Case(out, path, "", schema)
+    problems = []
+    for dotted in named:
+        try:
+            probe.hook(dotted)
+        except CaseError as exc:
+            problems += [p for p in exc.problems if p not in problems]
+    return problems
+
+
+def validate(raw: dict, overrides: dict | None = None, path: Path | None = None, text: str = "") -> Case:
+    """Check ``raw`` (parsed TOML) with ``overrides`` applied; raise :class:`CaseError` listing every problem."""
+    from .scenes import SCENES
+
+    problems = []
+    data = copy.deepcopy(raw)
+    _apply_overrides(data, overrides, problems)
+
     scene = data.get("case", {}).get("scene") if isinstance(data.get("case"), dict) else None
     schema = dict(COMMON)
     if scene is None:
         problems.append("case.scene is missing (choose one of " + ", ".join(SCENES) + ")")
-    elif scene not in SCENES:
+    elif not isinstance(scene, str) or scene not in SCENES:
         problems.append(f"case.scene: unknown scene {scene!r}{_nearest(str(scene), SCENES)}; choose one of {', '.join(SCENES)}")
+        scene = None
     else:
         schema.update(SCENES[scene].schema)
 
@@ -169,36 +263,18 @@ def validate(raw: dict, overrides: dict | None = None, path: Path | None = None,
         elif not isinstance(data[sec], dict):
             problems.append(f"[{sec}] must be a table")
     for sec, keys in schema.items():
-        given = data.get(sec, {}) if isinstance(data.get(sec, {}), dict) else {}
         out[sec] = {}
-        for k in given:
-            if k not in keys:
-                problems.append(f"unknown key {sec}.{k}{_nearest(k, keys)}")
-        for k, spec in keys.items():
-            if k not in given:
-                if spec.default is None:
-                    problems.append(f"{sec}.{k} is required ({spec.doc})" if spec.doc else f"{sec}.{k} is required")
-                else:
-                    out[sec][k] = spec.default
-                continue
-            try:
-                v = _coerce(given[k], spec)
-            except TypeError:
-                problems.append(f"{sec}.{k} must be {_typename(spec.type)}, got {given[k]!r}")
-                continue
-            if spec.check is not None and not spec.check(v):
-                problems.append(f"{sec}.{k} = {v!r}: must be {spec.rule}")
-                continue
-            out[sec][k] = v
+        given = data.get(sec)
+        _check_section(sec, given if isinstance(given, dict) or given is None else {}, keys, out[sec], problems)
 
     if not problems:
         s = out["solver"]
         if s["muscl"] not in MUSCL_OPTIONS[s["scheme"]]:
             problems.append(f"solver.muscl = {s['muscl']!r} is not available for scheme {s['scheme']!r}; "
                             f"choose one of {', '.join(MUSCL_OPTIONS[s['scheme']])}")
-        if out["time"]["probe_interval"] > out["time"]["end"]:
-            problems.append("time.probe_interval is longer than time.end")
         problems += SCENES[scene].check(out)
+        problems += _check_time(out, SCENES[scene].acoustic)
+        problems += _check_hooks(out, schema, path)
     if problems:
         raise CaseError(problems)
     if overrides:

@@ -31,6 +31,7 @@ class SceneType:
     schema: dict
     check: Callable[[dict], list]
     build: Callable
+    acoustic: Callable[[dict], tuple] | None = None  # validated data -> (h [m], fastest wave speed [m/s])
 
 
 def _beam_schema():
@@ -39,8 +40,8 @@ def _beam_schema():
     pos = lambda v: v > 0  # noqa: E731
     return {
         "material": {
-            "density": Key(float, check=pos, rule="> 0", doc="kg/m^3"),
-            "youngs_modulus": Key(float, check=pos, rule="> 0", doc="Pa"),
+            "density": Key(float, check=lambda v: 0 < v <= 1e5, rule="in (0, 1e5] kg/m^3", doc="kg/m^3"),
+            "youngs_modulus": Key(float, check=lambda v: 0 < v <= 1e13, rule="in (0, 1e13] Pa", doc="Pa"),
             "poisson_ratio": Key(float, check=lambda v: -1.0 < v < 0.5, rule="in (-1, 0.5)"),
         },
         "geometry": {
@@ -51,7 +52,7 @@ def _beam_schema():
             "clamp_layers": Key(int, 0, lambda v: v >= 0, ">= 0", "layers of clamp particles; 0 = cover the support 2h"),
         },
         "initial": {
-            "velocity": Key(str, "", doc="hook function (x, case) -> (n, 2) velocity; empty = at rest"),
+            "velocity": Key(str, "", doc="hook function (x, case) -> (n, 2) velocity; empty = at rest", hook=True),
             "xi": Key(float, -65e-6, doc="velocity amplitude factor"),
             "k": Key(float, 3.75, check=pos, rule="> 0", doc="mode wave number [rad/m]"),
         },
@@ -66,7 +67,16 @@ def _beam_check(d):
         problems.append(f"geometry.length / (thickness / resolution) = {nx:.4g} must be a whole number of particles")
     if round(nx) < 2:
         problems.append("geometry.length is shorter than two particle spacings")
+    if g["clamp"] == "ghosts" and g["clamp_layers"]:
+        problems.append("geometry.clamp_layers applies to clamp = \"particles\" only (clamp is \"ghosts\")")
     return problems
+
+
+def _beam_acoustic(d):
+    """(h, c_l) of a validated beam case, for the fixed-time-step check."""
+    g = d["geometry"]
+    mat = Material("solid", d["material"]["density"], d["material"]["youngs_modulus"], d["material"]["poisson_ratio"])
+    return d["solver"]["h_over_dx"] * g["thickness"] / g["resolution"], mat.cl
 
 
 def beam_material(case) -> Material:
@@ -142,7 +152,7 @@ def build_beam(case, device) -> Scene:
     return Scene(model, v, probes, bounds, info)
 
 
-SCENES = {"beam": SceneType(_beam_schema(), _beam_check, build_beam)}
+SCENES = {"beam": SceneType(_beam_schema(), _beam_check, build_beam, _beam_acoustic)}
 
 
 def build_scene(case, device) -> Scene:
