@@ -4,16 +4,22 @@ Contract (other tools rely on it):
 
 * root attributes: ``scheme`` (label, e.g. ``riemann_p+pu``), ``device``, ``n_particles``
   (real particles), ``n_steps``, ``dt`` (last step, s), ``wall_time_s``, ``version``,
-  ``case`` (the case text with overrides), ``case_data`` (the validated parameters as JSON), ``complete`` (False until the run ends cleanly),
-  ``status`` (``ok`` or the reason the run stopped);
+  ``case`` (the case text with overrides), ``case_data`` (the validated parameters as JSON),
+  ``case_path`` (absolute path of the case file, to find its hooks on ``--resume``),
+  ``complete`` (True once the run has reached ``time.end``), ``status`` (``running``, ``ok``,
+  ``failed: <guard diagnostic>`` or ``interrupted (SIGTERM): ...``);
 * ``/probes/time`` (s) and one dataset per probe (``tip_deflection`` [m], ``root_moment``
   [N m/m], ``kinetic_energy`` [J/m] for the beam), each with ``unit`` and ``description``;
 * ``/snapshots/<n>/`` with ``x`` (n, 2) m, ``u`` (n, 2) displacement m, ``v`` (n, 2) m/s, ``rho`` kg/m^3, ``p`` Pa,
   ``stress`` (n, 3, 3) the full Cauchy stress sigma = -p I + S (plane strain), ``kind``,
-  and attribute ``time``.
+  and attribute ``time``;
+* ``/checkpoint/a``, ``/checkpoint/b``: restart data, see :mod:`warpsph.checkpoint`.
 
-Probes are rewritten and the file flushed at every output interval, so a run that is killed
-leaves a readable file with everything up to its last output.
+Crash safety: the file is flushed after every write (snapshot, probe rows, checkpoint,
+attributes). Probe series are chunked datasets that grow by appending (never deleted and
+rewritten) and checkpoints overwrite their arrays in place, alternating between two slots,
+so a run that is killed, even with SIGKILL, leaves a readable file with everything up to its
+last flush and at least one complete checkpoint once the first one has been written.
 """
 
 from __future__ import annotations
@@ -24,11 +30,17 @@ import h5py
 import numpy as np
 
 from . import __version__
+from . import checkpoint as ckpt
 
 
 class Writer:
+    """Writes one run file; :meth:`reopen` continues an existing one from its checkpoint."""
+
     def __init__(self, path, case, model, scheme_label: str, device: str, info: dict):
         self.f = h5py.File(path, "w")
+        self.model = model
+        self.n_snap = 0
+        self.n_probe_rows = 0
         a = self.f.attrs
         a["scheme"] = scheme_label
         a["device"] = device
@@ -39,14 +51,33 @@ class Writer:
         a["version"] = __version__
         a["case"] = case.text
         a["case_data"] = json.dumps(case.data)
+        a["case_path"] = str(case.path.resolve()) if case.path else ""
         a["complete"] = False
         a["status"] = "running"
         for k, v in info.items():
             a[f"info.{k}"] = v
         self.f.create_group("probes")
         self.f.create_group("snapshots")
+        self.f.flush()
+
+    @classmethod
+    def reopen(cls, path, model, progress: "ckpt.Progress"):
+        """Open ``path`` to continue from ``progress``: drop snapshots and probe rows written after it."""
+        self = cls.__new__(cls)
+        self.f = h5py.File(path, "r+")
         self.model = model
-        self.n_snap = 0
+        snaps = self.f["snapshots"]
+        for name in list(snaps):
+            if int(name) >= progress.n_snapshots:
+                del snaps[name]
+        for ds in self.f["probes"].values():
+            ds.resize((min(ds.shape[0], progress.n_probe_rows),))
+        self.n_snap = progress.n_snapshots
+        self.n_probe_rows = progress.n_probe_rows
+        self.f.attrs["complete"] = False
+        self.f.attrs["status"] = "running"
+        self.f.flush()
+        return self
 
     def snapshot(self, state, time: float):
         n = self.model.n_real
@@ -63,18 +94,30 @@ class Writer:
         self.f.flush()
 
     def probes(self, probeset):
+        """Append the probe rows sampled since the last call (chunked, growing datasets)."""
         g = self.f["probes"]
-        vals = probeset.values()
-        for name in list(g.keys()):
-            del g[name]
-        g["time"] = np.asarray(probeset.times)
-        for k, p in enumerate(probeset.probes):
-            ds = g.create_dataset(p.name, data=vals[:, k])
-            ds.attrs["unit"] = p.unit
-            ds.attrs["description"] = p.description
-            if p.position:
-                ds.attrs["position"] = p.position
+        n = len(probeset.times)
+        if "time" not in g:
+            g.create_dataset("time", shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(1024,))
+            for p in probeset.probes:
+                ds = g.create_dataset(p.name, shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(1024,))
+                ds.attrs["unit"] = p.unit
+                ds.attrs["description"] = p.description
+                if p.position:
+                    ds.attrs["position"] = p.position
+        if n > self.n_probe_rows:
+            vals = probeset.values()
+            new = slice(self.n_probe_rows, n)
+            g["time"].resize((n,))
+            g["time"][new] = np.asarray(probeset.times[new])
+            for k, p in enumerate(probeset.probes):
+                g[p.name].resize((n,))
+                g[p.name][new] = vals[new, k]
+            self.n_probe_rows = n
         self.f.flush()
+
+    def checkpoint(self, state, progress: "ckpt.Progress"):
+        ckpt.write(self.f, state, progress)
 
     def finish(self, **attrs):
         for k, v in attrs.items():

@@ -105,3 +105,13 @@ class ProbeSet:
     def values(self) -> np.ndarray:
         """(n_samples, n_probes) float64 on the host (synchronises)."""
         return self.buf.numpy()[: len(self.times), : len(self.probes)].astype(np.float64)
+
+    def restore(self, times, values):
+        """Refill the first rows from a run file (``values``: (n, n_probes)) to continue sampling after them."""
+        n = len(times)
+        if n > self.buf.shape[0]:
+            raise RuntimeError("probe buffer full")
+        buf = self.buf.numpy()
+        buf[:n, : len(self.probes)] = np.asarray(values, np.float64).reshape(n, len(self.probes))
+        self.buf.assign(buf)
+        self.times = [float(t) for t in times]

@@ -1,29 +1,45 @@
 """The run driver: builds a case, steps it to ``time.end`` and writes the HDF5 file.
 
-Between outputs the loop only enqueues device work (a CUDA graph replay per double step on
-CUDA); it synchronises with the device only at probe flushes, snapshots and progress lines,
-which is also where the time step is re-derived from the CFL condition and the run is
-checked for non-finite values.
+The loop advances one probe interval (a "chunk" of an even number of steps) at a time and
+only enqueues device work: the steps (a CUDA graph replay per double step on CUDA), the
+probe sample and the guard scan (:mod:`warpsph.guard`). It synchronises with the device only
+at outputs: scheduled snapshots and checkpoints (simulated-time schedule), progress lines
+(wall-clock) and the end. Every output first reads the guard and stops the run, keeping the
+last good snapshot and checkpoint, if a scan failed.
+
+Determinism: the CFL time step is re-derived only at scheduled snapshots and checkpoints,
+never at the wall-clock progress lines, and a checkpoint stores the loop counters
+(:class:`~warpsph.checkpoint.Progress`) exactly, so :func:`resume` continues a run along the
+same sequence of steps as if it had never stopped (bit for bit on the CPU).
 """
 
 from __future__ import annotations
 
+import json
 import math
+import re
 import sys
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
 
+import h5py
 import numpy as np
 import warp as wp
 
-from .case import Case, CaseError
+from . import checkpoint as ckpt
+from .case import Case, CaseError, validate
+from .guard import Guard
+from .interrupt import Interrupts
 from .model import State
 from .output import Writer
 from .probes import ProbeSet
 from .scenes import build_scene
 from .schemes import get_scheme
 from .solver import Solver
+
+#: case keys a resumed run may change (``--resume FILE --set time.end=...``)
+RESUME_KEYS = ("time.end", "time.progress_interval")
 
 
 @dataclass
@@ -36,6 +52,7 @@ class RunResult:
     dt: float
     device: str
     status: str
+    signal: int = 0  #: the signal that interrupted the run, 0 if none
 
     @property
     def ns_per_particle_step(self) -> float:
@@ -43,34 +60,54 @@ class RunResult:
 
     @property
     def summary(self) -> str:
-        return (f"{self.status}: {self.n_particles} particles, {self.n_steps} steps (dt = {self.dt:.3e} s) to "
+        return (f"{self.status.split(':')[0]}: {self.n_particles} particles, {self.n_steps} steps (dt = {self.dt:.3e} s) to "
                 f"t = {self.sim_time * 1e3:.4g} ms on {self.device}; wall time {self.wall_time_s:.2f} s, "
                 f"{self.n_steps / max(self.wall_time_s, 1e-12):.0f} steps/s, "
                 f"{self.ns_per_particle_step:.1f} ns per particle-step -> {self.path}")
 
 
-def resolve_device(name: str):
+def device_problems(name: str) -> list[str]:
+    """Why ``name`` cannot run here (empty when it can). Initialises Warp; compiles nothing."""
+    m = re.fullmatch(r"cpu|cuda(?::(\d+))?", name)
+    if m is None:
+        return [f"--device {name!r}: expected cpu, cuda or cuda:N"]
+    if name == "cpu":
+        return []
     wp.config.quiet = True
     wp.init()
-    if name == "cpu":
-        return wp.get_device("cpu")
-    if name.startswith("cuda"):
-        if wp.get_cuda_device_count() == 0:
-            raise CaseError(f"device {name!r}: no CUDA device is available on this machine (use --device cpu)")
-        try:
-            return wp.get_device(name)
-        except (RuntimeError, ValueError) as exc:
-            raise CaseError(f"device {name!r}: {exc}") from exc
-    raise CaseError(f"device {name!r}: expected cpu, cuda or cuda:N")
+    n = wp.get_cuda_device_count()
+    if n == 0:
+        return [f"--device {name}: no CUDA device is available on this machine (use --device cpu)"]
+    if m.group(1) is not None and int(m.group(1)) >= n:
+        return [f"--device {name}: this machine has {n} CUDA device(s), cuda:0 to cuda:{n - 1}"]
+    return []
 
 
-def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | None = None) -> RunResult:
-    """Run ``case`` on ``device`` and write ``out`` (default ``out/<name>.h5``)."""
-    log = log if log is not None else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    dev = resolve_device(device)
-    out = Path(out) if out else Path("out") / f"{case['case.name']}.h5"
-    out.parent.mkdir(parents=True, exist_ok=True)
+def resolve_device(name: str):
+    problems = device_problems(name)
+    if problems:
+        raise CaseError(problems)
+    wp.config.quiet = True
+    wp.init()
+    return wp.get_device(name)
 
+
+@dataclass
+class _Sim:
+    """What one run steps, built the same way for a fresh run and for a resumed one."""
+
+    case: Case
+    scheme: object
+    model: object
+    solver: Solver
+    a: State
+    b: State
+    probes: ProbeSet
+    guard: Guard
+    info: dict
+
+
+def _build(case: Case, dev, use_graph) -> _Sim:
     s = case.data["solver"]
     t_cfg = case.data["time"]
     scheme = get_scheme(s["scheme"], s["muscl"])
@@ -81,75 +118,187 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
     a = model.state(v=scene.velocity)
     b = State(model.n_total, dev)
     b.assign(a)
+    probes = ProbeSet(scene.probes, model, int(math.ceil(t_cfg["end"] / t_cfg["probe_interval"])) + 2)
+    guard = Guard(model, scene.bounds, solver.neighbours.radius, case["run.max_energy_growth"])
+    return _Sim(case, scheme, model, solver, a, b, probes, guard, scene.info)
 
-    t_end, interval = t_cfg["end"], t_cfg["probe_interval"]
-    n_rows = int(math.ceil(t_end / interval)) + 2
-    probes = ProbeSet(scene.probes, model, n_rows)
-    writer = Writer(out, case, model, scheme.label, str(dev), scene.info)
+
+def _chunk(span: float, dt_fixed: float, dt_cfl: float):
+    """(even number of steps, dt) covering ``span`` [s]: exactly with the CFL step, approximately with a fixed one."""
+    if dt_fixed > 0:
+        return max(2, 2 * int(round(span / (2 * dt_fixed)))), dt_fixed
+    n = max(2, 2 * int(math.ceil(span / (2 * dt_cfl) - 1e-9)))
+    return n, span / n
+
+
+def _default_log(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | None = None) -> RunResult:
+    """Run ``case`` on ``device`` and write ``out`` (default ``out/<name>.h5``)."""
+    log = log if log is not None else _default_log
+    dev = resolve_device(device)
+    out = Path(out) if out else Path("out") / f"{case['case.name']}.h5"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sim = _build(case, dev, use_graph)
+    t_cfg = case.data["time"]
+    dt_cfl = sim.solver.stable_dt(sim.a)
+    if t_cfg["dt"] > dt_cfl * 1.0001:
+        log(f"warning: time.dt = {t_cfg['dt']:.3e} s exceeds the CFL estimate {dt_cfl:.3e} s")
     snap_every = t_cfg["snapshot_interval"] or math.inf
+    progress = ckpt.Progress(dt_cfl=dt_cfl, next_snapshot=snap_every,
+                             next_checkpoint=t_cfg["checkpoint_interval"] or snap_every)
+    writer = Writer(out, case, sim.model, sim.scheme.label, str(dev), sim.info)
+    log(f"{case['case.name']}: {sim.scheme.label}, {sim.model.n_real} particles "
+        f"({sim.model.ghost_capacity} ghost slots), h = {sim.model.h:.4g} m, dt(CFL) = {dt_cfl:.3e} s, device {dev}")
+    sim.probes.sample(sim.a, 0.0)
+    sim.guard.scan(sim.a, 0, 0.0)
+    problem = sim.guard.check()
+    if problem is None:
+        writer.snapshot(sim.a, 0.0)
+    return _loop(sim, writer, progress, out, str(dev), log, problem)
 
-    dt_fixed = t_cfg["dt"]
-    dt_cfl = solver.stable_dt(a)
-    if dt_fixed > dt_cfl * 1.0001:
-        log(f"warning: time.dt = {dt_fixed:.3e} s exceeds the CFL estimate {dt_cfl:.3e} s")
 
-    def chunk(remaining):
-        span = min(interval, remaining)
-        if dt_fixed > 0:
-            n = max(2, 2 * int(round(span / (2 * dt_fixed))))
-            return n, dt_fixed
-        n = max(2, 2 * int(math.ceil(span / (2 * dt_cfl) - 1e-9)))
-        return n, span / n
+def _resumed_case(attrs, overrides) -> Case:
+    stored = json.loads(attrs["case_data"])
+    path = Path(attrs["case_path"]) if attrs.get("case_path") else None
+    case = validate(stored, overrides, path, str(attrs["case"]))
+    for sec, keys in case.data.items():
+        for k, v in keys.items():
+            if f"{sec}.{k}" not in RESUME_KEYS and stored.get(sec, {}).get(k, v) != v:
+                raise CaseError(f"--set {sec}.{k}: cannot change on --resume (only {', '.join(RESUME_KEYS)})")
+    return case
 
-    log(f"{case['case.name']}: {scheme.label}, {model.n_real} particles "
-        f"({model.ghost_capacity} ghost slots), h = {model.h:.4g} m, dt(CFL) = {dt_cfl:.3e} s, device {dev}")
+
+def resume(path, device: str | None = None, overrides: dict | None = None, log=None,
+           use_graph: bool | None = None) -> RunResult:
+    """Continue the run in ``path`` from its last checkpoint, appending to the same file.
+
+    ``device`` defaults to the one the run was started on; ``overrides`` may change only
+    :data:`RESUME_KEYS` (e.g. a later ``time.end`` to extend a finished run).
+    """
+    log = log if log is not None else _default_log
+    path = Path(path)
+    if not path.is_file():
+        raise CaseError(f"--resume: file not found: {path}")
+    try:
+        with h5py.File(path, "r") as f:
+            attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
+            g = ckpt.latest(f)
+            if g is None:
+                raise CaseError(f"--resume {path}: the file holds no complete checkpoint")
+            progress = ckpt.read_progress(g)
+            if "case_data" not in attrs:
+                raise CaseError(f"--resume {path}: not a warpsph run file (no case_data attribute)")
+            case = _resumed_case(attrs, overrides)
+            status = str(attrs.get("status", ""))
+            if status.startswith("failed"):
+                raise CaseError(f"--resume {path}: the run failed ({status}); resuming would repeat it")
+            if progress.time >= case["time.end"] * (1 - 1e-9):
+                raise CaseError(f"--resume {path}: the run already reached time.end = {case['time.end']:g} s "
+                                "(extend it with --set time.end=...)")
+            dev = resolve_device(device or str(attrs["device"]))
+            sim = _build(case, dev, use_graph)
+            ckpt.restore(g, sim.a)
+            sim.b.assign(sim.a)
+            rows = progress.n_probe_rows
+            sim.probes.restore(f["probes/time"][:rows],
+                               np.stack([f["probes"][n][:rows] for n in sim.probes.names], axis=1))
+    except OSError as exc:
+        raise CaseError(f"--resume {path}: cannot read the file: {exc}") from exc
+    sim.guard.load(progress.guard_samples, progress.guard_reference)
+    writer = Writer.reopen(path, sim.model, progress)
+    if overrides:
+        writer.finish(case=case.text, case_data=json.dumps(case.data))
+    log(f"{case['case.name']}: resuming {path} at t = {progress.time * 1e3:.6g} ms (step {progress.step}) "
+        f"on {dev}, {sim.model.n_real} particles")
+    return _loop(sim, writer, progress, path, str(dev), log, None)
+
+
+def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, log, problem) -> RunResult:
+    """Step from ``pr`` to ``time.end``; write outputs; stop on a guard failure or a signal."""
+    t_cfg = sim.case.data["time"]
+    t_end, interval, dt_fixed = t_cfg["end"], t_cfg["probe_interval"], t_cfg["dt"]
+    snap_every = t_cfg["snapshot_interval"] or math.inf
+    ckpt_every = t_cfg["checkpoint_interval"] or snap_every
+    a, b, solver, probes, guard = sim.a, sim.b, sim.solver, sim.probes, sim.guard
+
+    def save_checkpoint():
+        writer.probes(probes)
+        pr.n_probe_rows, pr.n_snapshots = len(probes.times), writer.n_snap
+        pr.wall_time_s = wall_before + _time.perf_counter() - start
+        pr.guard_samples, pr.guard_reference = guard.samples, guard.state_dict()["guard_reference"]
+        writer.checkpoint(a, pr)
+
     t0 = _time.perf_counter()
     solver._warm_up(a)  # compile every kernel before the clock starts
     log(f"kernels ready in {_time.perf_counter() - t0:.1f} s")
-
-    t, steps, dt = 0.0, 0, 0.0
-    probes.sample(a, 0.0)
-    writer.snapshot(a, 0.0)
-    next_snap = snap_every
-    status = "ok"
-    start = _time.perf_counter()
-    last_report = start
+    status, signum = ("ok", 0) if problem is None else (f"failed: {problem}", 0)
+    wall_before, step0, time0 = pr.wall_time_s, pr.step, pr.time
+    start = last_report = _time.perf_counter()
     try:
-        while t < t_end * (1 - 1e-9):
-            n, dt = chunk(t_end - t)
-            solver.set_dt(dt)
-            solver.advance(a, b, n)
-            t += n * dt
-            steps += n
-            probes.sample(a, t)
-            if t >= next_snap * (1 - 1e-9) and t < t_end * (1 - 1e-9):
-                writer.snapshot(a, t)
-                next_snap += snap_every
-            now = _time.perf_counter()
-            if now - last_report >= t_cfg["progress_interval"]:
-                last_report = now
-                vals = probes.values()
-                writer.probes(probes)
-                if not np.all(np.isfinite(vals[-1])):
-                    status = f"diverged: non-finite probe values at t = {t:.6g} s (step {steps})"
+        with Interrupts() as stop:
+            while problem is None and pr.time < t_end * (1 - 1e-9):
+                n, pr.dt = _chunk(min(interval, t_end - pr.time), dt_fixed, pr.dt_cfl)
+                solver.set_dt(pr.dt)
+                solver.advance(a, b, n)
+                pr.time += n * pr.dt
+                pr.step += n
+                probes.sample(a, pr.time)
+                guard.scan(a, pr.step, pr.time)
+                before_end = pr.time < t_end * (1 - 1e-9)
+                due_snap = before_end and pr.time >= pr.next_snapshot * (1 - 1e-9)
+                due_ckpt = before_end and pr.time >= pr.next_checkpoint * (1 - 1e-9)
+                now = _time.perf_counter()
+                due_report = now - last_report >= t_cfg["progress_interval"]
+                if not (due_snap or due_ckpt or due_report or stop.signum):
+                    continue
+                problem = guard.check()
+                if problem is None and solver.ghosts.overflow():
+                    problem = f"ghost capacity {sim.model.ghost_capacity} exceeded at step {pr.step} (t = {pr.time:.6g} s)"
+                if problem is not None:
+                    status = f"failed: {problem}"
                     break
-                if dt_fixed == 0:
-                    dt_cfl = solver.stable_dt(a)
-                if solver.ghosts.overflow():
-                    raise CaseError(f"ghost capacity {model.ghost_capacity} exceeded at t = {t:.4g} s")
-                rate = steps / (now - start)
-                eta = (t_end - t) / max(t, 1e-30) * (now - start)
-                log(f"t = {t * 1e3:8.4f} / {t_end * 1e3:.4f} ms  step {steps:8d}  {rate:8.0f} steps/s  ETA {eta:6.0f} s")
-        wp.synchronize_device(dev)
-        wall = _time.perf_counter() - start
-        vals = probes.values()
-        if status == "ok" and not np.all(np.isfinite(vals)):
-            status = "diverged: non-finite probe values"
+                if due_snap:
+                    writer.snapshot(a, pr.time)
+                    pr.next_snapshot += snap_every
+                if due_ckpt:
+                    pr.next_checkpoint += ckpt_every
+                if (due_snap or due_ckpt) and dt_fixed == 0:
+                    pr.dt_cfl = solver.stable_dt(a)
+                if due_ckpt or stop.signum:
+                    save_checkpoint()
+                if stop.signum:
+                    signum = stop.signum
+                    status = (f"interrupted ({stop.name}) at t = {pr.time:.6g} s (step {pr.step}); "
+                              f"checkpoint written, continue with: warpsph run --resume {out}")
+                    break
+                if due_report:
+                    last_report = now
+                    writer.probes(probes)
+                    elapsed = now - start
+                    eta = (t_end - pr.time) / max(pr.time - time0, 1e-30) * elapsed
+                    log(f"t = {pr.time * 1e3:8.4f} / {t_end * 1e3:.4f} ms  step {pr.step:8d}  "
+                        f"{(pr.step - step0) / elapsed:8.0f} steps/s  ETA {eta:6.0f} s")
+            if problem is None and not signum:
+                problem = guard.check()
+                status = "ok" if problem is None else f"failed: {problem}"
+        wp.synchronize_device(solver.model.device)
+        wall = wall_before + _time.perf_counter() - start
         writer.probes(probes)
-        writer.snapshot(a, t)
-        writer.finish(n_steps=steps, dt=dt, wall_time_s=wall, complete=True, status=status)
+        if status == "ok":
+            writer.snapshot(a, pr.time)
+            save_checkpoint()
+        else:
+            log(f"warpsph: {status}")
+        writer.finish(n_steps=pr.step, dt=pr.dt, wall_time_s=wall, complete=status == "ok", status=status)
+    except BaseException as exc:
+        if writer.f.id.valid:
+            writer.finish(status=f"aborted: {type(exc).__name__}", complete=False)
+        raise
     finally:
         writer.close()
-    result = RunResult(out, model.n_real, steps, wall, t, dt, str(dev), status)
+    result = RunResult(out, sim.model.n_real, pr.step, wall, pr.time, pr.dt, device, status, signum)
     log(result.summary)
     return result
