@@ -12,7 +12,8 @@ __version__ = "0.1.0"
 
 import warp as _wp  # noqa: E402
 
-_wp.config.quiet = True
+_wp.config.quiet = True  # Warp < 1.19
+_wp.config.log_level = getattr(_wp, "LOG_WARNING", 30)  # Warp >= 1.19: no banner, no module-load lines
 
 from .case import CaseError, load_case  # noqa: E402
 from .runner import run  # noqa: E402

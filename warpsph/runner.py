@@ -73,7 +73,6 @@ def device_problems(name: str) -> list[str]:
         return [f"--device {name!r}: expected cpu, cuda or cuda:N"]
     if name == "cpu":
         return []
-    wp.config.quiet = True
     wp.init()
     n = wp.get_cuda_device_count()
     if n == 0:
@@ -87,7 +86,6 @@ def resolve_device(name: str):
     problems = device_problems(name)
     if problems:
         raise CaseError(problems)
-    wp.config.quiet = True
     wp.init()
     return wp.get_device(name)
 
