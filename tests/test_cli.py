@@ -57,3 +57,25 @@ def test_console_script_has_no_traceback(tmp_path):
                        capture_output=True, text=True)
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and "poisson_ratio" in p.stderr
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["run"], "either a case file or --resume"),
+    (["run", BEAM, "--resume", "x.h5"], "either a case file or --resume"),
+    (["run", "--resume", "x.h5", "--out", "y.h5"], "--out"),
+    (["export", "nope.h5", "--vtk", "vtk"], "not found"),
+    (["report", "nope.h5"], "not found"),
+])
+def test_command_misuse_is_one_line_error(args, needle, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+
+
+def test_console_script_bad_device_lists_case_problems_too(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "warpsph.cli", "run", BEAM, "--device", "cuda:7",
+                        "--set", "solver.cfl=3", "--out", str(tmp_path / "x.h5")], capture_output=True, text=True)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr and "cuda:7" in p.stderr and "solver.cfl" in p.stderr
+    assert not (tmp_path / "x.h5").exists()

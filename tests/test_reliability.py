@@ -260,6 +260,23 @@ def test_sigkill_leaves_a_readable_file_that_resumes(reference, tmp_path):
     _assert_same_run(out, reference)
 
 
+def test_reopen_drops_outputs_after_the_checkpoint(reference, tmp_path):
+    from warpsph.output import Writer
+
+    path = tmp_path / "older.h5"
+    shutil.copy(reference, path)
+    with h5py.File(path) as f:
+        newest = ckpt.latest(f)
+        older = ckpt.read_progress(f["checkpoint"]["b" if newest.name.endswith("a") else "a"])
+        n_snap, n_rows = len(f["snapshots"]), f["probes/time"].shape[0]
+    assert older.n_snapshots < n_snap and older.n_probe_rows < n_rows
+    Writer.reopen(path, None, older).close()
+    with h5py.File(path) as f:
+        assert len(f["snapshots"]) == older.n_snapshots
+        assert all(f["probes"][k].shape == (older.n_probe_rows,) for k in f["probes"])
+        assert f.attrs["status"] == "running" and not f.attrs["complete"]
+
+
 def test_resume_refusals_and_extension(reference, tmp_path, capsys):
     done = tmp_path / "done.h5"
     shutil.copy(reference, done)
