@@ -25,7 +25,7 @@ import warp as wp
 
 from .model import FREE
 
-CHECKS = ("x", "v", "rho", "p", "S", "domain", "energy")
+CHECKS = ("x", "v", "rho", "p", "S", "domain", "energy")  # the kernels use these positions 0..6
 WHAT = {
     "x": "non-finite position x",
     "v": "non-finite velocity v",
@@ -154,9 +154,9 @@ class Guard:
             lines.append(f"{WHAT[name]}{box} {where}: {count[c]} particle(s), indices {shown}{more}")
         return "; ".join(lines)
 
-    def state_dict(self) -> dict:
-        """What a checkpoint needs to continue the energy reference exactly."""
-        return {"guard_samples": self.samples, "guard_reference": float(self.reference.numpy()[0])}
+    def reference_energy(self) -> float:
+        """The kinetic-energy reference [J/m] (host sync); with ``samples`` a checkpoint restores it."""
+        return float(self.reference.numpy()[0])
 
     def load(self, samples: int, reference: float):
         self.samples = int(samples)

@@ -214,6 +214,13 @@ def resume(path, device: str | None = None, overrides: dict | None = None, log=N
     return _loop(sim, writer, progress, path, str(dev), log, None)
 
 
+def _progress_line(pr: ckpt.Progress, t_end: float, steps: int, span: float, elapsed: float) -> str:
+    """Simulated time, step, speed and ETA; ``steps`` and ``span`` [s] were done in ``elapsed`` wall seconds."""
+    eta = (t_end - pr.time) / max(span, 1e-30) * elapsed
+    return (f"t = {pr.time * 1e3:8.4f} / {t_end * 1e3:.4f} ms  step {pr.step:8d}  "
+            f"{steps / max(elapsed, 1e-12):8.0f} steps/s  ETA {eta:6.0f} s")
+
+
 def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, log, problem) -> RunResult:
     """Step from ``pr`` to ``time.end``; write outputs; stop on a guard failure or a signal."""
     t_cfg = sim.case.data["time"]
@@ -226,7 +233,7 @@ def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, 
         writer.probes(probes)
         pr.n_probe_rows, pr.n_snapshots = len(probes.times), writer.n_snap
         pr.wall_time_s = wall_before + _time.perf_counter() - start
-        pr.guard_samples, pr.guard_reference = guard.samples, guard.state_dict()["guard_reference"]
+        pr.guard_samples, pr.guard_reference = guard.samples, guard.reference_energy()
         writer.checkpoint(a, pr)
 
     t0 = _time.perf_counter()
@@ -250,7 +257,8 @@ def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, 
                 due_ckpt = before_end and pr.time >= pr.next_checkpoint * (1 - 1e-9)
                 now = _time.perf_counter()
                 due_report = now - last_report >= t_cfg["progress_interval"]
-                if not (due_snap or due_ckpt or due_report or stop.signum):
+                interrupted = before_end and stop.signum
+                if not (due_snap or due_ckpt or due_report or interrupted):
                     continue
                 problem = guard.check()
                 if problem is None and solver.ghosts.overflow():
@@ -265,9 +273,9 @@ def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, 
                     pr.next_checkpoint += ckpt_every
                 if (due_snap or due_ckpt) and dt_fixed == 0:
                     pr.dt_cfl = solver.stable_dt(a)
-                if due_ckpt or stop.signum:
+                if due_ckpt or interrupted:
                     save_checkpoint()
-                if stop.signum:
+                if interrupted:
                     signum = stop.signum
                     status = (f"interrupted ({stop.name}) at t = {pr.time:.6g} s (step {pr.step}); "
                               f"checkpoint written, continue with: warpsph run --resume {out}")
@@ -275,10 +283,7 @@ def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, 
                 if due_report:
                     last_report = now
                     writer.probes(probes)
-                    elapsed = now - start
-                    eta = (t_end - pr.time) / max(pr.time - time0, 1e-30) * elapsed
-                    log(f"t = {pr.time * 1e3:8.4f} / {t_end * 1e3:.4f} ms  step {pr.step:8d}  "
-                        f"{(pr.step - step0) / elapsed:8.0f} steps/s  ETA {eta:6.0f} s")
+                    log(_progress_line(pr, t_end, pr.step - step0, pr.time - time0, now - start))
             if problem is None and not signum:
                 problem = guard.check()
                 status = "ok" if problem is None else f"failed: {problem}"
