@@ -1,0 +1,85 @@
+#!/usr/bin/env python3
+"""Beam accuracy table: every scheme variant at several resolutions, one JSON line per run.
+
+    python tools/beam_accuracy.py --device cuda:0 --resolutions 10 20 40 --variants all \\
+        --end 0.0095 --table out/beam_accuracy.jsonl
+
+A variant is ``scheme[+muscl][:gradient,momentum]``, e.g. ``delta``, ``riemann_p+pu``,
+``delta:quadratic,consistent``. Rows already in the table (same variant, resolution and
+end time) are skipped, so an interrupted table resumes. Each row holds the report of
+``warpsph report`` (period error against the thin-plate period, amplitude ratio per period,
+root-moment error) plus wall time, steps and ns per particle-step. The quadratic fit runs
+at its stability limit cfl = 0.2, the others at the case's 0.3.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import warpsph
+from warpsph.report import report
+from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_SCHEMES
+
+BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
+
+
+def all_variants():
+    out = [s if m == "none" else f"{s}+{m}" for s, ms in MUSCL_OPTIONS.items() if s != "plain" for m in ms]
+    out += [v + ":linear,consistent" for v in ("delta", "riemann_p+pu", "riemann_sigma+test1")]
+    out += [s + ":quadratic,consistent" for s in QUADRATIC_SCHEMES if s != "plain"]
+    return out
+
+
+def overrides(variant: str, resolution: int, end: float) -> dict:
+    base, _, opts = variant.partition(":")
+    scheme, _, muscl = base.partition("+")
+    gradient, momentum = opts.split(",") if opts else ("linear", "paper")
+    o = {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl or "none",
+         "solver.gradient": gradient, "solver.momentum": momentum, "time.end": end, "time.snapshot_interval": 0.0,
+         "time.progress_interval": 60.0}
+    if gradient == "quadratic":
+        o["solver.cfl"] = QUADRATIC_MAX_CFL
+    return o
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--resolutions", type=int, nargs="+", default=[10])
+    p.add_argument("--variants", nargs="+", default=["all"])
+    p.add_argument("--end", type=float, default=0.0095, help="simulated time [s]")
+    p.add_argument("--table", default="out/beam_accuracy.jsonl")
+    p.add_argument("--runs", default="out/accuracy_runs", help="folder for the runs' HDF5 files")
+    a = p.parse_args()
+    variants = all_variants() if a.variants == ["all"] else a.variants
+    table, runs = Path(a.table), Path(a.runs)
+    table.parent.mkdir(parents=True, exist_ok=True)
+    runs.mkdir(parents=True, exist_ok=True)
+    done = set()
+    if table.exists():
+        for line in table.read_text().splitlines():
+            r = json.loads(line)
+            done.add((r["variant"], r["resolution"], r["end"]))
+    for res in a.resolutions:
+        for v in variants:
+            if (v, res, a.end) in done:
+                continue
+            case = warpsph.load_case(BEAM, overrides(v, res, a.end))
+            path = runs / f"{v.replace(':', '_').replace(',', '_').replace('+', '_')}_r{res}.h5"
+            result = warpsph.run(case, device=a.device, out=path, log=lambda m: None)
+            m = report(path)
+            m.update(variant=v, end=a.end, ns_per_particle_step=result.ns_per_particle_step,
+                     steps_per_s=result.n_steps / max(result.wall_time_s, 1e-12))
+            with table.open("a") as f:
+                f.write(json.dumps(m, default=float) + "\n")
+            pe = m.get("period_error", float("nan"))
+            print(f"{v:40s} H/dx {res:3d}  period error {100 * pe:+7.2f} %  amp/period "
+                  f"{m.get('amplitude_ratio_per_period', float('nan')):.4f}  moment rms {100 * m['moment_rms_error']:6.2f} %  "
+                  f"wall {m['wall_time_s']:7.1f} s  {m['ns_per_particle_step']:7.1f} ns/p-step  [{m['status']}]",
+                  flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
