@@ -44,6 +44,21 @@ def test_delta_beam_oscillates_near_thin_plate_period(tmp_path, device):
     assert np.all(np.isfinite(ke)) and ke.max() < 1.05 * ke[0]  # no energy growth beyond the initial KE
 
 
+def test_consistent_quadratic_delta_beam_is_four_times_closer(tmp_path, device):
+    """delta-SPH with the quadratic gradient fit and the energy-consistent momentum sum
+    (docs/PHYSICS.md). Measured at H/dx = 6 (CPU): +6.6 %, 0.98 per period, against +26 % for
+    the paper's sums; the 10 % bound fails for the paper's sums and for the consistent sum
+    with the linear fit (+19 %)."""
+    case, res, out = _run(tmp_path, device, **{"solver.gradient": "quadratic", "solver.momentum": "consistent",
+                                               "solver.cfl": 0.2})
+    assert res.status == "ok"
+    m = report(out)
+    assert m["scheme"] == "delta[quadratic,consistent]"
+    assert m["crossings"] >= 2
+    assert 0.0 < m["period_error"] < 0.10
+    assert m["amplitude_ratio_per_period"] > 0.95
+
+
 def test_metrics_on_exact_theory_signal():
     """The report recovers period and amplitude of the analytic solution itself."""
     th = BeamTheory(200e9, 0.3, 7800.0, 0.5, 0.04, 3.75, -65e-6)
