@@ -1,0 +1,224 @@
+"""Stability detectors: every failure is a number compared with a threshold, not a picture.
+
+The detectors take plain arrays (snapshot positions and stresses, probe time series), so the
+same functions serve a run's HDF5 file (:func:`assess_file`) and a live ``State``
+(``state.x.numpy()[:n]``, ``state.cauchy_stress(n)``). Each returns a :class:`Finding`:
+
+* ``non_finite``: first time a probe or snapshot value is NaN or infinite;
+* ``energy_growth``: kinetic energy over the run against its maximum in a reference window at
+  the start (an impulsively started elastic body can only lose kinetic energy to strain
+  energy and dissipation, so sustained growth beyond the initial level is energy creation);
+* ``clumping``: minimum pair distance over the initial spacing dx (tensile-instability
+  clumping and fracture pull pairs together, < 0.5 dx);
+* ``edge_noise``: RMS, over free-edge particles, of sigma_xx minus its kernel-weighted local
+  linear fit (the smooth part), over the largest |sigma_xx|; a linear fit rather than a plain
+  kernel average so that a smooth bending stress (linear across the beam) gives zero;
+* ``amplitude_growth``: ratio of successive same-sign peaks of an oscillating probe; a ratio
+  above 1 per period is an instability, its complement ``1 - ratio`` the numerical damping.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+
+import h5py
+import numpy as np
+
+from .report import half_period_peaks, zero_crossings
+from .smoothing import SUPPORT, W_numpy
+
+
+@dataclass
+class Finding:
+    detector: str
+    value: float  #: the measured number (dimensionless unless the detector says otherwise)
+    threshold: float
+    failed: bool
+    time: float | None = None  #: first time [s] the threshold was crossed, if it was
+    detail: str = ""
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    energy_factor: float = 1.2  #: kinetic energy above this times its initial maximum fails
+    reference_fraction: float = 0.05  #: reference window for the energy, fraction of the run
+    clump_ratio: float = 0.5  #: minimum pair distance / dx below this fails
+    edge_noise: float = 0.1  #: free-edge sigma_xx noise / max |sigma_xx| above this fails
+    amplitude_ratio: float = 1.02  #: same-sign peak ratio per period above this fails
+
+
+@dataclass
+class Assessment:
+    findings: list = field(default_factory=list)
+
+    @property
+    def healthy(self) -> bool:
+        return not any(f.failed for f in self.findings)
+
+    @property
+    def failure_time(self) -> float | None:
+        """Earliest time [s] a failed detector fired (None if healthy or untimed)."""
+        times = [f.time for f in self.findings if f.failed and f.time is not None]
+        return min(times) if times else None
+
+    @property
+    def failed_detectors(self) -> list[str]:
+        return [f.detector for f in self.findings if f.failed]
+
+    def to_dict(self) -> dict:
+        return {"healthy": self.healthy, "failure_time_s": self.failure_time,
+                "failed": self.failed_detectors, "findings": [asdict(f) for f in self.findings]}
+
+
+# -- detectors on arrays -------------------------------------------------------------
+
+def non_finite(times, values) -> Finding:
+    """``values``: (n_times, ...) sampled at ``times`` [s]."""
+    v = np.asarray(values, float).reshape(len(times), -1)
+    bad = ~np.all(np.isfinite(v), axis=1)
+    t = float(np.asarray(times)[np.argmax(bad)]) if bad.any() else None
+    return Finding("non_finite", float(bad.sum()), 0.0, bool(bad.any()), t, "rows with NaN or inf")
+
+
+def energy_growth(times, energy, reference_time: float, factor: float = Thresholds.energy_factor) -> Finding:
+    """max E(t > reference_time) / max E(t <= reference_time); fails above ``factor``."""
+    t, e = np.asarray(times, float), np.asarray(energy, float)
+    ref_mask = t <= reference_time
+    ref = np.nanmax(e[ref_mask]) if ref_mask.any() else e[0]
+    later = e[~ref_mask]
+    finite = later[np.isfinite(later)]
+    grew = ~np.isfinite(later) | (later > factor * ref)
+    ratio = float(np.inf if (~np.isfinite(later)).any() else (finite.max() / ref if finite.size and ref > 0 else 0.0))
+    when = float(t[~ref_mask][np.argmax(grew)]) if grew.any() else None
+    return Finding("energy_growth", ratio, factor, bool(grew.any()), when,
+                   f"max kinetic energy after t = {reference_time:.3g} s over its maximum before")
+
+
+def min_pair_distance(x, chunk: int = 1024) -> float:
+    """Smallest distance [m] between two of the points ``x`` (n, 2); brute force in chunks."""
+    x = np.asarray(x, float)
+    best = np.inf
+    for a in range(0, len(x), chunk):
+        d2 = ((x[a:a + chunk, None, :] - x[None, :, :]) ** 2).sum(axis=2)
+        rows = np.arange(a, min(a + chunk, len(x)))
+        d2[rows - a, rows] = np.inf
+        best = min(best, float(d2.min(initial=np.inf)))
+    return float(np.sqrt(best))
+
+
+def clumping(x, dx: float, threshold: float = Thresholds.clump_ratio, time=None) -> Finding:
+    """Minimum pair distance over the initial spacing ``dx`` [m]."""
+    x = np.asarray(x, float)
+    finite = np.all(np.isfinite(x), axis=1)
+    ratio = min_pair_distance(x[finite]) / dx
+    failed = ratio < threshold
+    return Finding("clumping", ratio, threshold, failed, time if failed else None, "min pair distance / dx")
+
+
+def neighbour_pairs(x, radius: float, chunk: int = 1024):
+    """All ordered pairs (i, j), i != j, closer than ``radius``, and their offsets x_j - x_i."""
+    x = np.asarray(x, float)
+    I, J = [], []
+    for a in range(0, len(x), chunk):
+        d2 = ((x[None, :, :] - x[a:a + chunk, None, :]) ** 2).sum(axis=2)
+        i, j = np.nonzero(d2 < radius * radius)
+        keep = (i + a) != j
+        I.append(i[keep] + a)
+        J.append(j[keep])
+    I, J = np.concatenate(I), np.concatenate(J)
+    return I, J, x[J] - x[I]
+
+
+def edge_noise(x, field_values, dx: float, h: float, threshold: float = Thresholds.edge_noise, time=None,
+               edge_shepard: float = 0.85) -> Finding:
+    """Noise of a field (e.g. sigma_xx, Pa) at free edges, relative to its largest magnitude.
+
+    Free-edge particles have a truncated support: their Shepard sum sum_j dx^2 W_ij (1 in the
+    bulk) is below ``edge_shepard``. The smooth part of the field at particle i is the value
+    at x_i of the linear function fitted to f over its support with weights W_ij.
+    """
+    x, f = np.asarray(x, float), np.asarray(field_values, float)
+    n = len(x)
+    I, J, d = neighbour_pairs(x, SUPPORT * h)
+    w = W_numpy(np.linalg.norm(d, axis=1), h)
+    w0 = float(W_numpy(np.zeros(1), h)[0])
+    shepard = dx * dx * (w0 + np.bincount(I, w, n))
+    basis = np.concatenate([np.ones((len(I), 1)), d], axis=1)  # (pairs, 3): 1, dx, dy
+    A = np.zeros((n, 3, 3))
+    A[:, 0, 0] = w0
+    np.add.at(A, I, w[:, None, None] * basis[:, :, None] * basis[:, None, :])
+    rhs = np.zeros((n, 3))
+    rhs[:, 0] = w0 * f
+    np.add.at(rhs, I, (w * f[J])[:, None] * basis)
+    A += 1e-12 * np.trace(A, axis1=1, axis2=2)[:, None, None] * np.eye(3)
+    smooth = np.linalg.solve(A, rhs[..., None])[:, 0, 0]
+    edge = shepard < edge_shepard
+    scale = np.abs(f).max()
+    value = float(np.sqrt(np.mean((f[edge] - smooth[edge]) ** 2)) / scale) if edge.any() and scale > 0 else 0.0
+    failed = value > threshold
+    return Finding("edge_noise", value, threshold, failed, time if failed else None,
+                   f"RMS (f - local linear fit) over {int(edge.sum())} free-edge particles / max |f|")
+
+
+def amplitude_ratio(times, y, threshold: float = Thresholds.amplitude_ratio) -> Finding:
+    """Geometric-mean ratio of successive same-sign peaks (one period apart) of ``y(t)``."""
+    t, y = np.asarray(times, float), np.asarray(y, float)
+    ok = np.isfinite(y)
+    t, y = t[ok], y[ok]
+    peaks = half_period_peaks(t, y, zero_crossings(t, y))
+    if len(peaks) < 3:
+        return Finding("amplitude_growth", float("nan"), threshold, False, None, "fewer than three half-period peaks")
+    ratios = peaks[2:] / peaks[:-2]
+    value = float(np.exp(np.mean(np.log(ratios))))
+    return Finding("amplitude_growth", value, threshold, value > threshold, None,
+                   f"peak ratio per period over {len(ratios)} pairs; amplitude loss per period {1 - value:.4f}")
+
+
+# -- a run's HDF5 file -----------------------------------------------------------------
+
+def _sigma_xx(g):
+    return g["stress"][:, 0, 0]
+
+
+def assess_file(path, thresholds: Thresholds = Thresholds(), oscillator: str = "tip_deflection") -> Assessment:
+    """Every detector over a run file: probes (non-finite, energy, amplitude) and each snapshot
+    (non-finite, clumping, free-edge sigma_xx noise). dx and h come from the root attributes
+    ``info.dx``, ``info.h`` that the scene builders write."""
+    out = Assessment()
+    with h5py.File(path, "r") as f:
+        dx, h = float(f.attrs["info.dx"]), float(f.attrs["info.h"])
+        case = json.loads(f.attrs["case_data"])
+        t_end = case["time"]["end"]
+        g = f["probes"]
+        t = g["time"][()]
+        names = [k for k in g if k != "time"]
+        out.findings.append(non_finite(t, np.stack([g[k][()] for k in names], axis=1)))
+        if "kinetic_energy" in g:
+            out.findings.append(energy_growth(t, g["kinetic_energy"][()], thresholds.reference_fraction * t_end,
+                                              thresholds.energy_factor))
+        if oscillator in g:
+            out.findings.append(amplitude_ratio(t, g[oscillator][()], thresholds.amplitude_ratio))
+        snaps = sorted(f["snapshots"].values(), key=lambda s: s.attrs["time"])
+        worst = {}
+        for s in snaps:
+            ts = float(s.attrs["time"])
+            x, sxx = s["x"][()], _sigma_xx(s)
+            nf = non_finite([ts], np.concatenate([x.ravel(), sxx])[None, :])
+            if nf.failed:
+                worst.setdefault("non_finite_snapshot", Finding("non_finite_snapshot", nf.value, 0.0, True, ts,
+                                                                "snapshot with NaN or inf positions or stress"))
+                continue
+            for found in (clumping(x, dx, thresholds.clump_ratio, ts),
+                          edge_noise(x, sxx, dx, h, thresholds.edge_noise, ts)):
+                prev = worst.get(found.detector)
+                # keep the first failing snapshot, or else the healthy one nearest to failing
+                if prev is None or (not prev.failed and (found.failed or _worse(found, prev))):
+                    worst[found.detector] = found
+        out.findings.extend(worst.values())
+    return out
+
+
+def _worse(a: Finding, b: Finding) -> bool:
+    """Whether ``a`` is further towards failure than ``b`` (same detector)."""
+    return a.value < b.value if a.detector == "clumping" else a.value > b.value
