@@ -51,7 +51,7 @@ def _nonneg(v):
 COMMON = {
     "case": {
         "name": Key(str, "case", doc="run name"),
-        "scene": Key(str, doc="scene builder: beam"),
+        "scene": Key(str, doc="scene builder: beam, rings"),
         "hooks": Key(str, "", doc="Python file (relative to the case) with the formula functions"),
     },
     "time": {
