@@ -1,0 +1,264 @@
+"""Charts (matplotlib, Agg, PNG) from sweep results tables (:mod:`warpsph.sweep`).
+
+Each chart is drawn where a table has what it needs, so ``warpsph chart TABLE... --out DIR``
+regenerates every chart of every table in one command:
+
+* ``accuracy_cost_<device>.png``: |period error| and root-moment rms error (log) against wall
+  time (log), one marker per scheme/MUSCL, one point per resolution, Pareto front drawn;
+* ``moment_alpha_r<R>.png`` / ``moment_delta_r<R>.png``: delta-SPH root moment M(t) for each
+  alpha (at delta = 0.1) / each delta (at alpha = 0.5) against the thin-plate M_th(t) (paper
+  fig. 3-4); the time series come from the runs' HDF5 files;
+* ``moment_schemes_r<R>.png``: M(t) of every scheme against M_th(t) (paper fig. 5);
+* ``stability_map.png``: scheme against CFL, stable or failed with the time to failure.
+
+File names are prefixed with the table's directory name (the sweep's name).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .beam_theory import BeamTheory
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def label(row) -> str:
+    """Scheme label, ``scheme`` or ``scheme+muscl``."""
+    p = row["parameters"]
+    return p["solver.scheme"] + ("" if p["solver.muscl"] == "none" else "+" + p["solver.muscl"])
+
+
+def load_rows(table) -> list[dict]:
+    """Rows of a table, each with ``path``: its HDF5 file resolved against the table."""
+    from .sweep import read_table
+
+    table = Path(table)
+    rows = read_table(table)
+    for r in rows:
+        r["path"] = table.parent / r["file"]
+    return rows
+
+
+def _ok(rows):
+    return [r for r in rows if r.get("status") == "ok" and "parameters" in r and r.get("metrics")]
+
+
+def pareto_front(xy):
+    """Points (x, y) not beaten on both cost x and error y, sorted by x."""
+    front, best = [], np.inf
+    for x, y in sorted(xy):
+        if y < best:
+            front.append((x, y))
+            best = y
+    return front
+
+
+MARKERS = "osD^vP*Xh<>"
+
+
+def accuracy_cost(rows, out_dir, prefix="") -> list[Path]:
+    """One chart per device of the beam's accuracy against wall time."""
+    plt = _plt()
+    by_device = defaultdict(list)
+    for r in _ok(rows):
+        if "period_error" in r["metrics"] or "moment_rms_error" in r["metrics"]:
+            by_device[r["device"]].append(r)
+    written = []
+    for device, rs in by_device.items():
+        labels = sorted({label(r) for r in rs})
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+        for ax, metric, name in ((axes[0], "period_error", "|period error|"),
+                                 (axes[1], "moment_rms_error", "root-moment rms error / amplitude")):
+            pts = []
+            for k, lab in enumerate(labels):
+                sel = sorted((r for r in rs if label(r) == lab and metric in r["metrics"]),
+                             key=lambda r: r["parameters"]["geometry.resolution"])
+                if not sel:
+                    continue
+                x = [r["wall_time_s"] for r in sel]
+                y = [abs(r["metrics"][metric]) for r in sel]
+                ax.plot(x, y, marker=MARKERS[k % len(MARKERS)], linestyle=":", label=lab)
+                for r, xi, yi in zip(sel, x, y):
+                    ax.annotate(f"{r['parameters']['geometry.resolution']}", (xi, yi), textcoords="offset points",
+                                xytext=(4, 3), fontsize=7)
+                pts += list(zip(x, y))
+            front = pareto_front(pts)
+            if front:
+                fx, fy = zip(*front)
+                ax.step(fx, fy, where="post", color="k", linewidth=1.0, alpha=0.6, label="Pareto front")
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel("wall time [s]")
+            ax.set_ylabel(name)
+            ax.grid(True, which="both", alpha=0.3)
+        axes[0].legend(fontsize=7)
+        name = rs[0].get("device_name") or device
+        fig.suptitle(f"Beam: accuracy against cost on {device} ({name}); labels: H/dx")
+        fig.tight_layout()
+        out = Path(out_dir) / f"{prefix}accuracy_cost_{device.replace(':', '')}.png"
+        fig.savefig(out, dpi=110)
+        plt.close(fig)
+        written.append(out)
+    return written
+
+
+def _nested(parameters: dict) -> dict:
+    out = defaultdict(dict)
+    for k, v in parameters.items():
+        sec, key = k.split(".", 1)
+        out[sec][key] = v
+    return out
+
+
+def moment_series(path):
+    """(t [s], M [N m/m], x_root [m]) of a beam run file."""
+    with h5py.File(path, "r") as f:
+        g = f["probes"]
+        return g["time"][()], g["root_moment"][()], float(g["root_moment"].attrs["position"][0])
+
+
+def moment_curves(rows, curve_label, title, out) -> Path:
+    """M(t) of each row against the thin-plate M_th(t) of the first one."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    t_max, theory, x_root = 0.0, None, 0.0
+    for r in rows:
+        t, m, x_root = moment_series(r["path"])
+        ax.plot(t * 1e3, m / 1e3, linewidth=1.0, label=curve_label(r))
+        t_max = max(t_max, t[-1])
+        theory = theory or BeamTheory.from_case(_nested(r["parameters"]))
+    tt = np.linspace(0.0, t_max, 800)
+    ax.plot(tt * 1e3, theory.moment(x_root, tt) / 1e3, "k--", linewidth=1.4, label="thin-plate theory")
+    ax.set_xlabel("t [ms]")
+    ax.set_ylabel("root moment M [kN m / m]")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return Path(out)
+
+
+def _group(rows, key):
+    g = defaultdict(list)
+    for r in rows:
+        g[key(r)].append(r)
+    return g
+
+
+def sensitivity(rows, out_dir, prefix="") -> list[Path]:
+    """delta-SPH moment against theory: each alpha at delta = 0.1, each delta at alpha = 0.5."""
+    written = []
+    ok = [r for r in _ok(rows) if r["parameters"]["solver.scheme"] == "delta" and Path(r["path"]).is_file()]
+    for vary, fixed, value in (("alpha", "delta", 0.1), ("delta", "alpha", 0.5)):
+        sel = [r for r in ok if np.isclose(r["parameters"][f"solver.{fixed}"], value)]
+        for res, rs in sorted(_group(sel, lambda r: r["parameters"]["geometry.resolution"]).items()):
+            if len({r["parameters"][f"solver.{vary}"] for r in rs}) < 2:
+                continue
+            rs = sorted(rs, key=lambda r: r["parameters"][f"solver.{vary}"])
+            out = Path(out_dir) / f"{prefix}moment_{vary}_r{res}.png"
+            written.append(moment_curves(rs, lambda r, v=vary: f"{v} = {r['parameters'][f'solver.{v}']:g}",
+                                         f"delta-SPH, {fixed} = {value:g}, H/dx = {res}: root moment, "
+                                         f"{rs[0]['device']}", out))
+    return written
+
+
+def schemes_moment(rows, out_dir, prefix="") -> list[Path]:
+    """M(t) of every scheme at each resolution that has more than one scheme."""
+    written = []
+    ok = [r for r in _ok(rows) if Path(r["path"]).is_file()]
+    for res, rs in sorted(_group(ok, lambda r: r["parameters"]["geometry.resolution"]).items()):
+        by_label = _group(rs, label)
+        if len(by_label) < 2:
+            continue
+        pick = [v[0] for _, v in sorted(by_label.items())]
+        out = Path(out_dir) / f"{prefix}moment_schemes_r{res}.png"
+        written.append(moment_curves(pick, label, f"Root moment of every scheme, H/dx = {res}, {pick[0]['device']}",
+                                     out))
+    return written
+
+
+def stability_cfl(row):
+    """The Courant number of a row: ``cfl`` (set by tools/cfl_limit.py for fixed-dt runs) or
+    the case's ``solver.cfl``."""
+    return row.get("cfl", row.get("parameters", {}).get("solver.cfl"))
+
+
+def stability_map(rows, out_dir, prefix="") -> list[Path]:
+    """Scheme (rows) against CFL (x): stable (circle) or failed (cross, time to failure in ms)."""
+    rs = [r for r in rows if "stability" in r and stability_cfl(r) is not None]
+    if len({stability_cfl(r) for r in rs}) < 2:
+        return []
+    plt = _plt()
+    labels = sorted({label(r) for r in rs})
+    fig, ax = plt.subplots(figsize=(9, 0.6 * len(labels) + 1.8))
+    for r in rs:
+        y = labels.index(label(r))
+        x = stability_cfl(r)
+        st = r["stability"]
+        if st["healthy"]:
+            ax.plot(x, y, "o", color="tab:green", markersize=8)
+        else:
+            ax.plot(x, y, "x", color="tab:red", markersize=9, markeredgewidth=2)
+            t = st.get("failure_time_s")
+            ax.annotate("?" if t is None else f"{t * 1e3:.2g}", (x, y), textcoords="offset points", xytext=(0, 7),
+                        ha="center", fontsize=7, color="tab:red")
+    ax.set_yticks(range(len(labels)), labels)
+    ax.set_ylim(-0.7, len(labels) - 0.3)
+    ax.set_xlabel("CFL number (dt = CFL h / c_l)")
+    ax.set_title("Stability map: o healthy, x failed (label: time to failure, ms)")
+    ax.grid(True, axis="x", alpha=0.3)
+    fig.tight_layout()
+    out = Path(out_dir) / f"{prefix}stability_map.png"
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return [out]
+
+
+CHARTS = (accuracy_cost, sensitivity, schemes_moment, stability_map)
+
+
+def chart_tables(tables, out_dir) -> list[Path]:
+    """Every chart each table supports, into ``out_dir``; returns the files written."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for table in tables:
+        rows = load_rows(table)
+        prefix = Path(table).resolve().parent.name + "_"
+        for chart in CHARTS:
+            written += chart(rows, out_dir, prefix)
+    return written
+
+
+def summary_table(tables) -> str:
+    """A Markdown table of every row (for docs/BENCHMARKS.md)."""
+    lines = ["| sweep | scheme | H/dx | alpha | delta | CFL | status | period error | moment rms error | "
+             "wall [s] | ns/particle-step | healthy | failure [ms] |", "|" + "---|" * 13]
+    for table in tables:
+        name = Path(table).resolve().parent.name
+        for r in load_rows(table):
+            if "parameters" not in r:
+                continue
+            p, m, st = r["parameters"], r.get("metrics", {}), r.get("stability", {})
+            pe = f"{100 * m['period_error']:+.2f} %" if "period_error" in m else "–"
+            me = f"{100 * m['moment_rms_error']:.1f} %" if "moment_rms_error" in m else "–"
+            ft = st.get("failure_time_s")
+            lines.append(f"| {name} | {label(r)} | {p.get('geometry.resolution', '–')} | {p['solver.alpha']:g} | "
+                         f"{p['solver.delta']:g} | {stability_cfl(r):.3g} | {r['status'][:40]} | {pe} | {me} | "
+                         f"{r.get('wall_time_s', float('nan')):.1f} | {r.get('ns_per_particle_step', float('nan')):.0f} | "
+                         f"{st.get('healthy', '–')} | {'–' if ft is None else f'{ft * 1e3:.3g}'} |")
+    return "\n".join(lines)
