@@ -28,7 +28,7 @@ def _parser():
     w.add_argument("--device", help="override sweep.device")
     w.add_argument("--output", help="override sweep.output (directory of results.jsonl and runs/)")
     w.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a case key for every point (part of each point's key)")
+                   help="override a case key for every point, over the grid (restricts an axis to one value)")
     w.add_argument("--dry-run", action="store_true", help="list the points and whether each is done")
     c = sub.add_parser("chart", help="charts (PNG) from results tables")
     c.add_argument("tables", nargs="+", help="results.jsonl files written by sweep")

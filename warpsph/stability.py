@@ -19,7 +19,6 @@ same functions serve a run's HDF5 file (:func:`assess_file`) and a live ``State`
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field
 
 import h5py
@@ -42,7 +41,7 @@ class Finding:
 @dataclass(frozen=True)
 class Thresholds:
     energy_factor: float = 1.2  #: kinetic energy above this times its initial maximum fails
-    reference_fraction: float = 0.05  #: reference window for the energy, fraction of the run
+    reference_time: float = 0.0  #: end of the kinetic-energy reference window [s]; 0 = initial value
     clump_ratio: float = 0.5  #: minimum pair distance / dx below this fails
     edge_noise: float = 0.1  #: free-edge sigma_xx noise / max |sigma_xx| above this fails
     amplitude_ratio: float = 1.02  #: same-sign peak ratio per period above this fails
@@ -81,18 +80,25 @@ def non_finite(times, values) -> Finding:
     return Finding("non_finite", float(bad.sum()), 0.0, bool(bad.any()), t, "rows with NaN or inf")
 
 
-def energy_growth(times, energy, reference_time: float, factor: float = Thresholds.energy_factor) -> Finding:
-    """max E(t > reference_time) / max E(t <= reference_time); fails above ``factor``."""
+def energy_growth(times, energy, reference_time: float = 0.0, factor: float = Thresholds.energy_factor) -> Finding:
+    """max E(t > reference_time) / max E(t <= reference_time); fails above ``factor``.
+
+    The default reference is the initial value, the maximum for a body started impulsively
+    (a reference window that reaches into a fast blow-up would hide it). A case started at
+    rest has no kinetic-energy reference: the finding is then not applicable (NaN, passes).
+    """
     t, e = np.asarray(times, float), np.asarray(energy, float)
-    ref_mask = t <= reference_time
-    ref = np.nanmax(e[ref_mask]) if ref_mask.any() else e[0]
+    ref_mask = t <= max(reference_time, t[0])
+    ref = float(np.nanmax(e[ref_mask]))
     later = e[~ref_mask]
-    finite = later[np.isfinite(later)]
+    if not ref > 0:
+        return Finding("energy_growth", float("nan"), factor, False, None, "no kinetic energy to refer to")
     grew = ~np.isfinite(later) | (later > factor * ref)
-    ratio = float(np.inf if (~np.isfinite(later)).any() else (finite.max() / ref if finite.size and ref > 0 else 0.0))
+    finite = later[np.isfinite(later)]
+    ratio = float(np.inf if (~np.isfinite(later)).any() else (finite.max() / ref if finite.size else 0.0))
     when = float(t[~ref_mask][np.argmax(grew)]) if grew.any() else None
     return Finding("energy_growth", ratio, factor, bool(grew.any()), when,
-                   f"max kinetic energy after t = {reference_time:.3g} s over its maximum before")
+                   f"max kinetic energy after t = {max(reference_time, t[0]):.3g} s over its maximum until then")
 
 
 def min_pair_distance(x, chunk: int = 1024) -> float:
@@ -136,7 +142,8 @@ def edge_noise(x, field_values, dx: float, h: float, threshold: float = Threshol
 
     Free-edge particles have a truncated support: their Shepard sum sum_j dx^2 W_ij (1 in the
     bulk) is below ``edge_shepard``. The smooth part of the field at particle i is the value
-    at x_i of the linear function fitted to f over its support with weights W_ij.
+    at x_i of the linear function fitted to f over its neighbours j != i with weights W_ij
+    (leaving i out, so that its own deviation is not absorbed by the fit).
     """
     x, f = np.asarray(x, float), np.asarray(field_values, float)
     n = len(x)
@@ -146,14 +153,14 @@ def edge_noise(x, field_values, dx: float, h: float, threshold: float = Threshol
     shepard = dx * dx * (w0 + np.bincount(I, w, n))
     basis = np.concatenate([np.ones((len(I), 1)), d], axis=1)  # (pairs, 3): 1, dx, dy
     A = np.zeros((n, 3, 3))
-    A[:, 0, 0] = w0
     np.add.at(A, I, w[:, None, None] * basis[:, :, None] * basis[:, None, :])
     rhs = np.zeros((n, 3))
-    rhs[:, 0] = w0 * f
     np.add.at(rhs, I, (w * f[J])[:, None] * basis)
-    A += 1e-12 * np.trace(A, axis1=1, axis2=2)[:, None, None] * np.eye(3)
-    smooth = np.linalg.solve(A, rhs[..., None])[:, 0, 0]
-    edge = shepard < edge_shepard
+    fit = np.bincount(I, minlength=n) >= 3  # a particle with fewer neighbours has no linear fit
+    A[fit] += 1e-12 * np.trace(A[fit], axis1=1, axis2=2)[:, None, None] * np.eye(3)
+    smooth = f.copy()
+    smooth[fit] = np.linalg.solve(A[fit], rhs[fit][..., None])[:, 0, 0]
+    edge = (shepard < edge_shepard) & fit
     scale = np.abs(f).max()
     value = float(np.sqrt(np.mean((f[edge] - smooth[edge]) ** 2)) / scale) if edge.any() and scale > 0 else 0.0
     failed = value > threshold
@@ -188,14 +195,12 @@ def assess_file(path, thresholds: Thresholds = Thresholds(), oscillator: str = "
     out = Assessment()
     with h5py.File(path, "r") as f:
         dx, h = float(f.attrs["info.dx"]), float(f.attrs["info.h"])
-        case = json.loads(f.attrs["case_data"])
-        t_end = case["time"]["end"]
         g = f["probes"]
         t = g["time"][()]
         names = [k for k in g if k != "time"]
         out.findings.append(non_finite(t, np.stack([g[k][()] for k in names], axis=1)))
         if "kinetic_energy" in g:
-            out.findings.append(energy_growth(t, g["kinetic_energy"][()], thresholds.reference_fraction * t_end,
+            out.findings.append(energy_growth(t, g["kinetic_energy"][()], thresholds.reference_time,
                                               thresholds.energy_factor))
         if oscillator in g:
             out.findings.append(amplitude_ratio(t, g[oscillator][()], thresholds.amplitude_ratio))

@@ -65,7 +65,8 @@ class WallLimit(Exception):
 
 
 def load_spec(path, overrides: dict | None = None) -> dict:
-    """Read a sweep file; ``overrides`` (``--set``) extend its ``[set]`` table."""
+    """Read a sweep file. ``overrides`` (``--set``) apply to every point and take precedence
+    over the grid: ``--set geometry.resolution=6`` runs only the resolution-6 points."""
     path = Path(path)
     if not path.is_file():
         raise CaseError(f"sweep file not found: {path}")
@@ -93,24 +94,26 @@ def load_spec(path, overrides: dict | None = None) -> dict:
         "device": sw.get("device", "cpu"),
         "output": Path(sw.get("output", Path("out") / "sweeps" / path.stem)),
         "max_wall_s": float(sw.get("max_wall_s", 0.0)),
-        "set": {**raw.get("set", {}), **(overrides or {})},
+        "set": raw.get("set", {}),
+        "pin": dict(overrides or {}),
         "grid": raw.get("grid", {}),
     }
 
 
 def points(spec) -> list[dict]:
-    """Every override set of the grid (fixed ``set`` overrides first), in grid order."""
+    """Every distinct override set of the grid (``set``, then the axes, then ``pin``), in grid order."""
     axes = []
     for axis, values in spec["grid"].items():
         keys = axis.split(",")
         axes.append([dict(zip(keys, v if len(keys) > 1 else [v])) for v in values])
-    out = []
+    out = {}
     for combo in itertools.product(*axes):
         p = dict(spec["set"])
         for part in combo:
             p.update(part)
-        out.append(p)
-    return out
+        p.update(spec.get("pin", {}))
+        out.setdefault(point_key(p), p)
+    return list(out.values())
 
 
 def point_key(overrides: dict) -> str:
