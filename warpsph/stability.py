@@ -101,25 +101,33 @@ def energy_growth(times, energy, reference_time: float = 0.0, factor: float = Th
                    f"max kinetic energy after t = {max(reference_time, t[0]):.3g} s over its maximum until then")
 
 
-def min_pair_distance(x, chunk: int = 1024) -> float:
-    """Smallest distance [m] between two of the points ``x`` (n, 2); brute force in chunks."""
+def nearest_distances(x, chunk: int = 1024) -> np.ndarray:
+    """Distance [m] from each of the points ``x`` (n, 2) to its nearest other point; brute
+    force in chunks of rows (O(n^2) work, O(chunk n) memory)."""
     x = np.asarray(x, float)
-    best = np.inf
+    out = np.full(len(x), np.inf)
     for a in range(0, len(x), chunk):
         d2 = ((x[a:a + chunk, None, :] - x[None, :, :]) ** 2).sum(axis=2)
         rows = np.arange(a, min(a + chunk, len(x)))
         d2[rows - a, rows] = np.inf
-        best = min(best, float(d2.min(initial=np.inf)))
-    return float(np.sqrt(best))
+        out[rows] = np.sqrt(d2.min(axis=1, initial=np.inf))
+    return out
+
+
+def min_pair_distance(x) -> float:
+    """Smallest distance [m] between two of the points ``x`` (n, 2)."""
+    return float(nearest_distances(x).min(initial=np.inf))
 
 
 def clumping(x, dx: float, threshold: float = Thresholds.clump_ratio, time=None) -> Finding:
-    """Minimum pair distance over the initial spacing ``dx`` [m]."""
+    """Minimum pair distance over the initial spacing ``dx`` [m]; the detail counts the
+    particles whose nearest neighbour is closer than ``threshold`` dx."""
     x = np.asarray(x, float)
-    finite = np.all(np.isfinite(x), axis=1)
-    ratio = min_pair_distance(x[finite]) / dx
+    near = nearest_distances(x[np.all(np.isfinite(x), axis=1)]) / dx
+    ratio = float(near.min(initial=np.inf))
     failed = ratio < threshold
-    return Finding("clumping", ratio, threshold, failed, time if failed else None, "min pair distance / dx")
+    return Finding("clumping", ratio, threshold, failed, time if failed else None,
+                   f"min pair distance / dx; {int((near < threshold).sum())} particles closer than {threshold:g} dx")
 
 
 def neighbour_pairs(x, radius: float, chunk: int = 1024):
