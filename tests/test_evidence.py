@@ -237,7 +237,7 @@ def _chart_table(tmp_path):
     x = beam_lattice()
     (tmp_path / "runs").mkdir()
     rows = []
-    base = {"solver.alpha": 0.5, "solver.delta": 0.1, "solver.cfl": 0.3, "material.youngs_modulus": 200e9,
+    base = {"time.end": 0.01, "solver.alpha": 0.5, "solver.delta": 0.1, "solver.cfl": 0.3, "material.youngs_modulus": 200e9,
             "material.poisson_ratio": 0.3, "material.density": 7800.0, "geometry.length": 0.5,
             "geometry.thickness": 0.04, "initial.k": 3.75, "initial.xi": -65e-6}
     points = [("delta", "none", r, 0.5, 0.1, 0.3) for r in (6, 10)] + [("riemann_p", "pu", r, 0.5, 0.1, 0.3) for r in (6, 10)]
@@ -252,7 +252,7 @@ def _chart_table(tmp_path):
                      "wall_time_s": res**2 * (1 + k), "ns_per_particle_step": 2000.0,
                      "parameters": {**base, "solver.scheme": s, "solver.muscl": mu, "geometry.resolution": res,
                                     "solver.alpha": a, "solver.delta": d, "solver.cfl": cfl},
-                     "metrics": {"period_error": 2.0 / res + 0.01 * k, "moment_rms_error": 4.0 / res},
+                     "metrics": {"period_error": 2.0 / res + 0.01 * k, "moment_rms_error": 4.0 / res, "theory_period_s": 0.0073},
                      "stability": {"healthy": healthy, "failure_time_s": None if healthy else 2.5e-3}})
     table = tmp_path / "results.jsonl"
     table.write_text("".join(json.dumps(r) + "\n" for r in rows))

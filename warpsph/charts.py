@@ -52,7 +52,24 @@ def load_rows(table) -> list[dict]:
 
 
 def _ok(rows):
-    return [r for r in rows if r.get("status") == "ok" and "parameters" in r and r.get("metrics")]
+    """Finished beam runs of at least one theoretical period (short stability probes, e.g. of
+    tools/cfl_limit.py, are left to the stability map)."""
+    return [r for r in rows if r.get("status") == "ok" and "parameters" in r and "theory_period_s" in r.get("metrics", {})
+            and r["parameters"]["time.end"] >= r["metrics"]["theory_period_s"]]
+
+
+def _healthy(rows):
+    return [r for r in rows if r.get("stability", {}).get("healthy")]
+
+
+def _tagged(curve_label):
+    """A curve label that says when a run failed its stability detectors."""
+    def tag(r):
+        st = r.get("stability", {})
+        t = st.get("failure_time_s")
+        bad = "" if st.get("healthy", True) else (" (failed" + ("" if t is None else f" at {t * 1e3:.3g} ms") + ")")
+        return curve_label(r) + bad
+    return tag
 
 
 def pareto_front(xy):
@@ -69,10 +86,11 @@ MARKERS = "osD^vP*Xh<>"
 
 
 def accuracy_cost(rows, out_dir, prefix="") -> list[Path]:
-    """One chart per device of the beam's accuracy against wall time."""
+    """One chart per device of the beam's accuracy against wall time (healthy runs only: a run
+    that failed its stability detectors is on the stability map, not on the front)."""
     plt = _plt()
     by_device = defaultdict(list)
-    for r in _ok(rows):
+    for r in _healthy(_ok(rows)):
         if "period_error" in r["metrics"] or "moment_rms_error" in r["metrics"]:
             by_device[r["device"]].append(r)
     written = []
@@ -170,7 +188,7 @@ def sensitivity(rows, out_dir, prefix="") -> list[Path]:
                 continue
             rs = sorted(rs, key=lambda r: r["parameters"][f"solver.{vary}"])
             out = Path(out_dir) / f"{prefix}moment_{vary}_r{res}.png"
-            written.append(moment_curves(rs, lambda r, v=vary: f"{v} = {r['parameters'][f'solver.{v}']:g}",
+            written.append(moment_curves(rs, _tagged(lambda r, v=vary: f"{v} = {r['parameters'][f'solver.{v}']:g}"),
                                          f"delta-SPH, {fixed} = {value:g}, H/dx = {res}: root moment, "
                                          f"{rs[0]['device']}", out))
     return written
@@ -186,7 +204,7 @@ def schemes_moment(rows, out_dir, prefix="") -> list[Path]:
             continue
         pick = [v[0] for _, v in sorted(by_label.items())]
         out = Path(out_dir) / f"{prefix}moment_schemes_r{res}.png"
-        written.append(moment_curves(pick, label, f"Root moment of every scheme, H/dx = {res}, {pick[0]['device']}",
+        written.append(moment_curves(pick, _tagged(label), f"Root moment of every scheme, H/dx = {res}, {pick[0]['device']}",
                                      out))
     return written
 
@@ -198,12 +216,17 @@ def stability_cfl(row):
 
 
 def stability_map(rows, out_dir, prefix="") -> list[Path]:
-    """Scheme (rows) against CFL (x): stable (circle) or failed (cross, time to failure in ms)."""
+    """Scheme (rows) against CFL (x): stable (circle) or failed (cross); the failure at the
+    smallest failing CFL of each scheme is labelled with its time to failure (ms)."""
     rs = [r for r in rows if "stability" in r and stability_cfl(r) is not None]
     if len({stability_cfl(r) for r in rs}) < 2:
         return []
     plt = _plt()
     labels = sorted({label(r) for r in rs})
+    first_failure = {}
+    for r in rs:
+        if not r["stability"]["healthy"] and stability_cfl(r) < first_failure.get(label(r), (np.inf,))[0]:
+            first_failure[label(r)] = (stability_cfl(r), r)
     fig, ax = plt.subplots(figsize=(9, 0.6 * len(labels) + 1.8))
     for r in rs:
         y = labels.index(label(r))
@@ -214,12 +237,14 @@ def stability_map(rows, out_dir, prefix="") -> list[Path]:
         else:
             ax.plot(x, y, "x", color="tab:red", markersize=9, markeredgewidth=2)
             t = st.get("failure_time_s")
+            if first_failure[label(r)][1] is not r:
+                continue
             ax.annotate("?" if t is None else f"{t * 1e3:.2g}", (x, y), textcoords="offset points", xytext=(0, 7),
                         ha="center", fontsize=7, color="tab:red")
     ax.set_yticks(range(len(labels)), labels)
     ax.set_ylim(-0.7, len(labels) - 0.3)
     ax.set_xlabel("CFL number (dt = CFL h / c_l)")
-    ax.set_title("Stability map: o healthy, x failed (label: time to failure, ms)")
+    ax.set_title("Stability map: o healthy, x failed (label: time to failure at the first failing CFL, ms)")
     ax.grid(True, axis="x", alpha=0.3)
     fig.tight_layout()
     out = Path(out_dir) / f"{prefix}stability_map.png"
