@@ -52,7 +52,7 @@ def probe(spec, scheme, muscl, cfl, base, log):
                     f.write(json.dumps(row, default=float) + "\n")
             return row
     out = spec["output"] / "runs" / run_file_name(over, ["solver.scheme", "solver.muscl", "time.dt"])
-    row = {"key": key, "cfl": cfl, **run_point(spec, over, out, warpsph.run, log)}
+    row = {"key": key, **run_point(spec, over, out, warpsph.run, log), "cfl": cfl}  # the nominal CFL
     with table.open("a") as f:
         f.write(json.dumps(row, default=float) + "\n")
     if not row["status"].startswith(("ok", "diverged", "stopped")):

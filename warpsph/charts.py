@@ -210,9 +210,10 @@ def schemes_moment(rows, out_dir, prefix="") -> list[Path]:
 
 
 def stability_cfl(row):
-    """The Courant number of a row: ``cfl`` (set by tools/cfl_limit.py for fixed-dt runs) or
-    the case's ``solver.cfl``."""
-    return row.get("cfl", row.get("parameters", {}).get("solver.cfl"))
+    """The Courant number of a row: ``cfl`` (dt c_l / h of the run's last step, recorded by
+    the sweep) or else the case's ``solver.cfl``."""
+    cfl = row.get("cfl")
+    return cfl if cfl is not None else row.get("parameters", {}).get("solver.cfl")
 
 
 def stability_map(rows, out_dir, prefix="") -> list[Path]:

@@ -8,6 +8,7 @@ every point and the grid axes::
     device = "cpu"
     output = "out/sweeps/beam_schemes"   # relative to the current directory
     max_wall_s = 0                   # stop a run at its next progress line after this; 0 = never
+                                     # (a run whose CFL time step collapses never gets there: fix time.dt)
 
     [set]                            # overrides applied to every point
     "time.end" = 0.0155
@@ -20,7 +21,8 @@ The table ``<output>/results.jsonl`` holds one JSON object per finished point: i
 ``key`` (the full override set, canonical JSON), every validated case parameter
 (``parameters``, dotted keys), the scene's accuracy figures (``metrics``; for the beam those
 of :func:`warpsph.report.beam_metrics`), the stability detectors (``stability``), wall time,
-steps, ns per particle-step, steps/s, device and device name, status and the run's HDF5 file
+steps, ns per particle-step, steps/s, the Courant number of the last step (``cfl``), device and
+device name, status and the run's HDF5 file
 (``file``, under ``<output>/runs/``, relative to the table). A point whose row exists is not
 run again, so an interrupted sweep resumes where it stopped; rows whose status starts with
 ``error`` (the tool failed, not the physics) are retried.
@@ -171,6 +173,16 @@ def _watchdog(limit_s: float, log):
     return watch
 
 
+def _courant(path, dt):
+    """The run's Courant number dt c_l / h (last step), from the scene's ``info.cl``, ``info.h``."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        cl, h = f.attrs.get("info.cl"), f.attrs.get("info.h")
+        dt = dt if dt is not None else f.attrs.get("dt")
+    return float(dt * cl / h) if cl is not None and h is not None and dt else None
+
+
 def run_point(spec, overrides: dict, out: Path, runner, log) -> dict:
     """Run one point and return its table row (without ``key``)."""
     from .stability import assess_file
@@ -194,6 +206,7 @@ def run_point(spec, overrides: dict, out: Path, runner, log) -> dict:
         return {**row, "status": "invalid: " + "; ".join(exc.problems)}
     except Exception as exc:  # one bad point must not end the sweep; it is retried on resume
         return {**row, "status": f"error: {type(exc).__name__}: {exc}"}
+    row["cfl"] = _courant(out, row.get("dt_s"))
     metrics = SCENE_METRICS.get(case["case.scene"])
     try:
         row["metrics"] = metrics(out) if metrics else {}
