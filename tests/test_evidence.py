@@ -294,3 +294,19 @@ def test_render_writes_png_from_a_tiny_file(tmp_path, backend):
     panel = tmp_path / f"{backend}_panel.png"
     assert render(files, "sigma_xx", 1e-3, panel, backend=backend) == backend
     assert panel.stat().st_size > 1000
+
+
+def test_cli_stability_exit_codes_and_sweep_dry_run(tmp_path, capsys):
+    from warpsph.cli import main
+
+    x = beam_lattice()
+    t = np.linspace(0, 1e-3, 11)
+    good, bad = tmp_path / "good.h5", tmp_path / "bad.h5"
+    write_run(good, [(0.0, x, bending_stress(x))], t, np.ones_like(t))
+    write_run(bad, [(0.0, x, bending_stress(x))], t, np.exp(t / 1e-4))
+    assert main(["stability", str(good)]) == 0 and "healthy" in capsys.readouterr().out
+    assert main(["stability", str(bad)]) == 4 and "FAIL energy_growth" in capsys.readouterr().out
+    assert main(["stability", str(tmp_path / "none.h5")]) == 2
+    _spec(tmp_path, [4, 6])
+    assert main(["sweep", str(tmp_path / "sweep.toml"), "--dry-run", "--set", "geometry.resolution=4"]) == 0
+    assert capsys.readouterr().out.count("todo ") == 2  # the pinned axis collapses to one value
