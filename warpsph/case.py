@@ -63,7 +63,7 @@ def _growth(v):
 COMMON = {
     "case": {
         "name": Key(str, "case", _file_name, "a non-empty file name (no '/', '\\' or ':')", "run name"),
-        "scene": Key(str, doc="scene builder: beam"),
+        "scene": Key(str, doc="scene builder: beam, rings"),
         "hooks": Key(str, "", doc="Python file (relative to the case) with the formula functions"),
     },
     "time": {

@@ -4,10 +4,15 @@
     warpsph run --resume FILE [--device ...] [--set time.end=...]
     warpsph report FILE [--json]
     warpsph export FILE --vtk DIR
+    warpsph sweep SPEC [--device D] [--output DIR] [--set k=v ...] [--dry-run]
+    warpsph chart TABLE... [--out DIR] [--markdown]
+    warpsph render FILE... --field NAME --time T --out PNG
+    warpsph stability FILE [--json]
 
 Exit codes: 0 done; 2 bad input (case, device or file: one ``warpsph: error:`` line per
 problem, all at once); 3 the run failed (guard diagnostic on stderr, ``status`` in the
-file); 128 + signal number (130 SIGINT, 143 SIGTERM) interrupted after writing a checkpoint.
+file); 4 a stability detector failed (``stability``); 128 + signal number (130 SIGINT,
+143 SIGTERM) interrupted after writing a checkpoint.
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ EXIT_FAILED = 3
 
 
 def _parser():
+    from .render import FIELDS
+
     p = argparse.ArgumentParser(prog="warpsph", description="SPH for elastic structures on NVIDIA Warp")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run a case file, or continue a run with --resume")
@@ -36,6 +43,27 @@ def _parser():
     e = sub.add_parser("export", help="export the snapshots of a run file for ParaView")
     e.add_argument("file")
     e.add_argument("--vtk", required=True, metavar="DIR", help="directory for the .vtp files and the .pvd index")
+    w = sub.add_parser("sweep", help="run a grid of cases (resumable) into one results table")
+    w.add_argument("spec", help="sweep file (TOML), e.g. cases/sweeps/beam_schemes.toml")
+    w.add_argument("--device", help="override sweep.device")
+    w.add_argument("--output", help="override sweep.output (directory of results.jsonl and runs/)")
+    w.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a case key for every point, over the grid (restricts an axis to one value)")
+    w.add_argument("--dry-run", action="store_true", help="list the points and whether each is done")
+    c = sub.add_parser("chart", help="charts (PNG) from results tables")
+    c.add_argument("tables", nargs="+", help="results.jsonl files written by sweep")
+    c.add_argument("--out", default="docs/figures", help="output directory (default docs/figures)")
+    c.add_argument("--markdown", action="store_true", help="also print a Markdown table of every row")
+    v = sub.add_parser("render", help="off-screen picture of a snapshot field")
+    v.add_argument("files", nargs="+", help="run file(s); several give one panel row each")
+    v.add_argument("--field", default="sigma_xx", choices=FIELDS, help="snapshot field (default sigma_xx)")
+    v.add_argument("--time", type=float, default=0.0, help="time [s]; the nearest snapshot is used")
+    v.add_argument("--out", required=True, help="PNG file")
+    v.add_argument("--backend", default="auto", choices=("auto", "pyvista", "matplotlib"))
+    v.add_argument("--clim", type=float, nargs=2, metavar=("MIN", "MAX"), help="colour scale limits")
+    k = sub.add_parser("stability", help="stability detectors over a run file")
+    k.add_argument("file")
+    k.add_argument("--json", action="store_true")
     return p
 
 
@@ -89,12 +117,84 @@ def _export(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from .case import parse_overrides
+    from .sweep import TABLE, load_spec, point_key, points, read_table, run_sweep
+
+    spec = load_spec(args.spec, parse_overrides(args.overrides))
+    if args.device:
+        spec["device"] = args.device
+    if args.output:
+        from pathlib import Path
+
+        spec["output"] = Path(args.output)
+    if args.dry_run:
+        done = {r["key"] for r in read_table(spec["output"] / TABLE)}
+        for p in points(spec):
+            print(("done " if point_key(p) in done else "todo ") + point_key(p))
+        return 0
+    rows = run_sweep(spec)
+    print(f"{len(rows)} rows in {spec['output'] / TABLE}")
+    return 0
+
+
+def _stability(args) -> int:
+    import json
+
+    from .stability import assess_file
+
+    _files_exist([args.file])
+    a = assess_file(args.file)
+    if args.json:
+        print(json.dumps(a.to_dict(), indent=2, default=float))
+    else:
+        for f in a.findings:
+            when = "" if f.time is None else f" at t = {f.time * 1e3:.4g} ms"
+            print(f"{'FAIL' if f.failed else 'ok  '} {f.detector:18s} {f.value:12.4g} (threshold {f.threshold:g}){when}"
+                  f"  {f.detail}")
+        print("healthy" if a.healthy else f"failed ({', '.join(a.failed_detectors)}), first at "
+              f"t = {a.failure_time * 1e3:.4g} ms" if a.failure_time is not None else "failed")
+    return 0 if a.healthy else 4
+
+
+def _files_exist(files):
+    from pathlib import Path
+
+    from .case import CaseError
+
+    missing = [f"file not found: {f}" for f in files if not Path(f).is_file()]
+    if missing:
+        raise CaseError(missing)
+
+
+def _chart(args) -> int:
+    from .charts import chart_tables, summary_table
+
+    _files_exist(args.tables)
+    for path in chart_tables(args.tables, args.out):
+        print(path)
+    if args.markdown:
+        print(summary_table(args.tables))
+    return 0
+
+
+def _render(args) -> int:
+    from .render import render
+
+    _files_exist(args.files)
+    used = render(args.files, args.field, args.time, args.out, clim=args.clim, backend=args.backend)
+    print(f"{args.out} ({used})")
+    return 0
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     from .case import CaseError
 
     try:
-        return {"run": _run, "report": _report, "export": _export}[args.command](args)
+        commands = {"run": _run, "report": _report, "export": _export, "sweep": _sweep, "chart": _chart,
+                    "render": _render, "stability": _stability}
+        return commands[args.command](args)
     except CaseError as exc:
         for line in exc.problems:
             print(f"warpsph: error: {line}", file=sys.stderr)
