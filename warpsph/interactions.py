@@ -54,7 +54,8 @@ def rates_kernel(scheme, dim: int = 2):
                 acc_rho += fl.drho
                 acc += fl.acc
                 if wp.static(faces):
-                    gv += wp.outer(2.0 * (fl.face_v - vi), Li * gW) * Vj
+                    if f.material[j] == f.material[i]:  # own body only (see renormalisation.py)
+                        gv += wp.outer(2.0 * (fl.face_v - vi), Li * gW) * Vj
         if wp.static(not faces):
             gv = f.grad_v[i]
         m = f.materials[f.material[i]]

@@ -13,6 +13,11 @@ M is inverted through its eigen-decomposition with eigenvalues clamped from belo
 ``EIG_FLOOR`` (0.25; the interior value is 1, a flat free surface gives about 0.5 in the
 normal direction), so the correction never amplifies a gradient by more than 4 and an
 isolated particle gets a finite L.
+
+Only neighbours of the same material enter the sums: a particle's gradients are those of its
+own body. Across a fluid-structure interface the tangential velocity jumps (inviscid slip), and
+a solid's strain rate built with the fluid's velocities would turn the slip into shear stress;
+the bodies interact through the pair fluxes (the Riemann interface state) alone.
 """
 
 from __future__ import annotations
@@ -69,7 +74,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, dim: int = 2
         for j in wp.hash_grid_query(grid, wp.vec3(xi[0], xi[1], 0.0), radius):
             xij = xi - f.x[j]
             r = wp.length(xij)
-            if j != i and r < radius and f.mass[j] > 0.0:
+            if j != i and r < radius and f.mass[j] > 0.0 and f.material[j] == f.material[i]:
                 gW = F(r, h) * (f.mass[j] / f.rho[j]) * xij  # grad_i W_ij V_j
                 M += wp.outer(-xij, gW)
                 gv += wp.outer(f.v[j] - vi, gW)

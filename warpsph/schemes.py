@@ -95,7 +95,7 @@ def _riemann_p_flux(muscl: str):
         out.face_v = star[0] * e
         out.drho = interface_density_rate(f.rho[i], f.v[i], out.face_v, gW, Vj)
         out.acc = interface_pressure_force(star[1], f.rho[i], gW, Vj)
-        if mi.fluid == 0:
+        if mi.fluid == 0 and mj.fluid == 0:  # no deviatoric term in a pair with a fluid (paper IV.B)
             out.acc += ((f.S[i] + f.S[j]) * gW) * (Vj / f.rho[i])
         return out
 
