@@ -6,8 +6,12 @@ Contract (other tools rely on it):
   (real particles), ``n_steps``, ``dt`` (last step, s), ``wall_time_s``, ``version``,
   ``case`` (the case text with overrides), ``case_data`` (the validated parameters as JSON), ``complete`` (False until the run ends cleanly),
   ``status`` (``ok`` or the reason the run stopped);
-* ``/probes/time`` (s) and one dataset per probe (``tip_deflection`` [m], ``root_moment``
-  [N m/m], ``kinetic_energy`` [J/m] for the beam), each with ``unit`` and ``description``;
+* ``/probes/time`` (s, counted from the scene's time origin: the start for the beam, first
+  contact for the wedge; the group attribute ``time_origin`` is that instant in simulated time
+  since the start) and one dataset per probe (``tip_deflection`` [m], ``root_moment``
+  [N m/m], ``kinetic_energy`` [J/m] for the beam; ``keel_pressure``, ``pressure_x045`` [Pa],
+  ``midspan_deflection`` [m] for the wedge), each with ``unit`` and ``description``;
+  snapshot ``time`` attributes use the same clock;
 * ``/snapshots/<n>/`` with ``x`` (n, 2) m, ``u`` (n, 2) displacement m, ``v`` (n, 2) m/s, ``rho`` kg/m^3, ``p`` Pa,
   ``stress`` (n, 3, 3) the full Cauchy stress sigma = -p I + S (plane strain), ``kind``,
   and attribute ``time``.
@@ -27,7 +31,7 @@ from . import __version__
 
 
 class Writer:
-    def __init__(self, path, case, model, scheme_label: str, device: str, info: dict):
+    def __init__(self, path, case, model, scheme_label: str, device: str, info: dict, time_origin: float = 0.0):
         self.f = h5py.File(path, "w")
         a = self.f.attrs
         a["scheme"] = scheme_label
@@ -43,7 +47,7 @@ class Writer:
         a["status"] = "running"
         for k, v in info.items():
             a[f"info.{k}"] = v
-        self.f.create_group("probes")
+        self.f.create_group("probes").attrs["time_origin"] = float(time_origin)
         self.f.create_group("snapshots")
         self.model = model
         self.n_snap = 0

@@ -4,9 +4,14 @@ A probe is ``value = sum_k w_k q(particle idx_k)`` for a per-particle quantity q
 a kernel that writes row ``row`` of a (n_rows, n_probes) device buffer, so sampling needs no
 host synchronisation; the host reads the buffer at output intervals.
 
-quantities: ``displacement`` (component c of u = x - x0, m), ``stress`` (component (a, b) of the
+quantities: ``displacement`` (component c of u = x - x0, m), ``displacement_along``
+(u . d for the unit vector ``component = d``, m), ``stress`` (component (a, b) of the
 Cauchy stress, Pa; (2, 2) is sigma_zz), ``pressure`` (Pa), ``kinetic_energy``
-(sum 1/2 m |v|^2 over free particles, J per m of width; indices/weights unused).
+(sum 1/2 m |v|^2 over free particles, J per m of width; indices/weights unused), and
+``fluid_pressure``: the kernel-weighted (Shepard) average sum W p / sum W of the pressures of
+the fluid particles within 2h of the point x[indices[0]] + offset, a point that moves with a
+particle (e.g. a point on a wetted surface). Its numerator and denominator are accumulated in
+two buffer columns, in parallel over the particles, and divided on the host.
 """
 
 from __future__ import annotations
@@ -16,7 +21,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
-from .model import FREE
+from .model import FREE, MaterialProps
+from .smoothing import SUPPORT, smoothing_funcs
+
+_W, _ = smoothing_funcs(2)
 
 
 @dataclass
@@ -29,6 +37,7 @@ class Probe:
     unit: str = ""
     description: str = ""
     position: tuple = ()  # reference position the probe stands for, if any
+    offset: tuple = ()  # fluid_pressure: the point is x[indices[0]] + offset [m]
 
 
 @wp.kernel
@@ -37,6 +46,26 @@ def _probe_displacement(u: wp.array(dtype=wp.vec2), idx: wp.array(dtype=wp.int32
     k = wp.tid()
     i = idx[k]
     wp.atomic_add(buf, row, col, w[k] * u[i][c])
+
+
+@wp.kernel
+def _probe_displacement_along(u: wp.array(dtype=wp.vec2), idx: wp.array(dtype=wp.int32), w: wp.array(dtype=float),
+                              d: wp.vec2, buf: wp.array2d(dtype=float), row: int, col: int):
+    k = wp.tid()
+    wp.atomic_add(buf, row, col, w[k] * wp.dot(d, u[idx[k]]))
+
+
+@wp.kernel
+def _probe_fluid_pressure(x: wp.array(dtype=wp.vec2), p: wp.array(dtype=float), material: wp.array(dtype=wp.int32),
+                          materials: wp.array(dtype=MaterialProps), anchor: int, offset: wp.vec2, h: float,
+                          buf: wp.array2d(dtype=float), row: int, col: int, col_den: int):
+    i = wp.tid()
+    if materials[material[i]].fluid == 1:
+        r = wp.length(x[i] - (x[anchor] + offset))
+        if r < SUPPORT * h:
+            wk = _W(r, h)
+            wp.atomic_add(buf, row, col, wk * p[i])
+            wp.atomic_add(buf, row, col_den, wk)
 
 
 @wp.kernel
@@ -74,7 +103,9 @@ class ProbeSet:
         self.probes = list(probes)
         self.model = model
         d = model.device
-        self.buf = wp.zeros((max(n_rows, 1), max(len(probes), 1)), dtype=float, device=d)
+        # one extra column per fluid_pressure probe for its denominator sum W
+        self._den = {k: len(probes) + n for n, k in enumerate(k for k, p in enumerate(probes) if p.quantity == "fluid_pressure")}
+        self.buf = wp.zeros((max(n_rows, 1), max(len(probes) + len(self._den), 1)), dtype=float, device=d)
         self._dev = [(wp.array(np.asarray(p.indices, np.int32), dtype=wp.int32, device=d),
                       wp.array(np.asarray(p.weights, np.float32), dtype=float, device=d)) for p in probes]
         self.times: list[float] = []
@@ -91,6 +122,12 @@ class ProbeSet:
         for col, (p, (idx, w)) in enumerate(zip(self.probes, self._dev)):
             if p.quantity == "displacement":
                 wp.launch(_probe_displacement, dim=len(idx), inputs=[state.u, idx, w, int(p.component[0]), self.buf, row, col], device=m.device)
+            elif p.quantity == "displacement_along":
+                wp.launch(_probe_displacement_along, dim=len(idx), inputs=[state.u, idx, w, wp.vec2(*p.component), self.buf, row, col], device=m.device)
+            elif p.quantity == "fluid_pressure":
+                wp.launch(_probe_fluid_pressure, dim=m.n_real,
+                          inputs=[state.x, state.p, m.material, m.materials, int(p.indices[0]), wp.vec2(*p.offset), m.h,
+                                  self.buf, row, col, self._den[col]], device=m.device)
             elif p.quantity == "stress":
                 a, b = p.component
                 wp.launch(_probe_stress, dim=len(idx), inputs=[state.p, state.S, idx, w, int(a), int(b), self.buf, row, col], device=m.device)
@@ -104,4 +141,8 @@ class ProbeSet:
 
     def values(self) -> np.ndarray:
         """(n_samples, n_probes) float64 on the host (synchronises)."""
-        return self.buf.numpy()[: len(self.times), : len(self.probes)].astype(np.float64)
+        raw = self.buf.numpy()[: len(self.times)].astype(np.float64)
+        out = raw[:, : len(self.probes)].copy()
+        for col, den in self._den.items():  # no fluid within 2h yet: 0
+            out[:, col] = np.divide(raw[:, col], raw[:, den], out=np.zeros(len(raw)), where=raw[:, den] > 0)
+        return out

@@ -83,9 +83,9 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
     b.assign(a)
 
     t_end, interval = t_cfg["end"], t_cfg["probe_interval"]
-    n_rows = int(math.ceil(t_end / interval)) + 2
+    n_rows = int(math.ceil((t_end + scene.time_origin) / interval)) + 2
     probes = ProbeSet(scene.probes, model, n_rows)
-    writer = Writer(out, case, model, scheme.label, str(dev), scene.info)
+    writer = Writer(out, case, model, scheme.label, str(dev), scene.info, scene.time_origin)
     snap_every = t_cfg["snapshot_interval"] or math.inf
 
     dt_fixed = t_cfg["dt"]
@@ -107,9 +107,12 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
     solver._warm_up(a)  # compile every kernel before the clock starts
     log(f"kernels ready in {_time.perf_counter() - t0:.1f} s")
 
-    t, steps, dt = 0.0, 0, 0.0
-    probes.sample(a, 0.0)
-    writer.snapshot(a, 0.0)
+    # the clock reads 0 at the scene's time origin (first contact for the wedge); time.end is
+    # counted from there
+    t_start = -scene.time_origin
+    t, steps, dt = t_start, 0, 0.0
+    probes.sample(a, t)
+    writer.snapshot(a, t)
     next_snap = snap_every
     status = "ok"
     start = _time.perf_counter()
@@ -138,7 +141,7 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
                 if solver.ghosts.overflow():
                     raise CaseError(f"ghost capacity {model.ghost_capacity} exceeded at t = {t:.4g} s")
                 rate = steps / (now - start)
-                eta = (t_end - t) / max(t, 1e-30) * (now - start)
+                eta = (t_end - t) / max(t - t_start, 1e-30) * (now - start)
                 log(f"t = {t * 1e3:8.4f} / {t_end * 1e3:.4f} ms  step {steps:8d}  {rate:8.0f} steps/s  ETA {eta:6.0f} s")
         wp.synchronize_device(dev)
         wall = _time.perf_counter() - start
