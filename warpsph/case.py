@@ -51,11 +51,11 @@ def _nonneg(v):
 COMMON = {
     "case": {
         "name": Key(str, "case", doc="run name"),
-        "scene": Key(str, doc="scene builder: beam"),
+        "scene": Key(str, doc="scene builder: beam | wedge"),
         "hooks": Key(str, "", doc="Python file (relative to the case) with the formula functions"),
     },
     "time": {
-        "end": Key(float, check=_pos, rule="> 0", doc="simulated time [s]"),
+        "end": Key(float, check=_pos, rule="> 0", doc="simulated time [s] after the scene's time origin (first contact for the wedge)"),
         "dt": Key(float, 0.0, _nonneg, ">= 0", "fixed time step [s]; 0 = acoustic CFL"),
         "probe_interval": Key(float, 1.0e-5, _pos, "> 0", "probe sampling interval [s]"),
         "snapshot_interval": Key(float, 0.0, _nonneg, ">= 0", "snapshot interval [s]; 0 = first and last only"),

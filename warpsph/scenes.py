@@ -1,7 +1,8 @@
 """Scene builders: from a validated case to particles, boundaries and probes.
 
 A scene states only what its physics needs: the beam creates no fluid, and with the
-default particle clamp no ghosts either.
+default particle clamp no ghosts either; the wedge (`wedge.py`) models half the symmetric
+scene behind a mirror and only the water its probes can hear.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ class Scene:
     probes: list
     bounds: tuple
     info: dict = field(default_factory=dict)
+    time_origin: float = 0.0  #: simulated time [s] that the output clock calls 0 (time.end counts from it)
 
 
 @dataclass(frozen=True)
@@ -142,7 +144,9 @@ def build_beam(case, device) -> Scene:
     return Scene(model, v, probes, bounds, info)
 
 
-SCENES = {"beam": SceneType(_beam_schema(), _beam_check, build_beam)}
+from .wedge import WEDGE  # noqa: E402  (the wedge module builds on Scene and SceneType above)
+
+SCENES = {"beam": SceneType(_beam_schema(), _beam_check, build_beam), "wedge": WEDGE}
 
 
 def build_scene(case, device) -> Scene:
