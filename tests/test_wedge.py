@@ -95,6 +95,20 @@ def test_early_keel_pressure_near_wagner(wagner_run):
     assert abs(early / wagner - 1.0) < 0.25, early
 
 
+def test_impact_transient_is_the_acoustic_interface_pressure(wagner_run):
+    """The first plate rows hit the water rows like two elastic half-spaces: the interface pressure
+    is Z_w Z_s V / (Z_w + Z_s) (Z_w = rho0 c0 = 1.48e6 kg/m^2/s; Z_s = rho c0 = 13.8e6 for Riemann-p,
+    rho c_l = 16.7e6 for Riemann-sigma): 40.1 and 40.8 MPa. Measured keel-probe peak at H/dx = 3:
+    38.1 MPa (Riemann-p). This checks the size of the transient, not which impedance the mixed pairs
+    use: with particle i's c0 on both sides of every pair the peak is 40.4 MPa, as before."""
+    with h5py.File(wagner_run) as f:
+        t, pk = f["probes/time"][()], f["probes/keel_pressure"][()]
+    z_w = 1000.0 * 1480.0
+    z_s = 2700.0 * (5103.0 if "riemann_p" in str(wagner_run.name) else 6203.0)
+    acoustic = z_w * z_s * 30.0 / (z_w + z_s)
+    assert abs(pk[t <= 1e-4].max() / acoustic - 1.0) < 0.15, pk.max()
+
+
 def test_fluid_has_no_deviatoric_stress_and_eos_pressure(wagner_run):
     """G = 0 keeps S = 0 in the fluid (eq. 12), and even under Riemann-sigma, which integrates the
     solid pressure from the stress rate, the fluid pressure is the EOS p = c0^2 (rho - rho0)."""

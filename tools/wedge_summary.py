@@ -68,8 +68,7 @@ def plot_syy(paths, when, png):
             snaps = f["snapshots"]
             k = min(snaps, key=lambda s: abs(snaps[s].attrs["time"] - when))
             s = snaps[k]
-            solid = s["kind"][()] >= 0
-            mat = np.zeros(len(solid), bool)
+            mat = np.zeros(len(s["kind"]), bool)
             mat[: int(f.attrs["info.n_solid"])] = True
             x, syy = s["x"][()][mat], s["stress"][()][mat, 1, 1] + s["p"][()][mat]
             sc = ax.scatter(x[:, 0], x[:, 1], c=syy / 1e6, s=8, cmap="RdBu_r")
