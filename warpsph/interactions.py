@@ -59,8 +59,9 @@ def rates_kernel(scheme, dim: int = 2):
                 acc_rho += fl.drho
                 acc += fl.acc
                 if wp.static(faces):
-                    g_ij = gradient_weight(Li, Ki, gW, (wp.length(gW) / r) * quadratic_terms(x_ji, prm.h))
-                    gv += wp.outer(2.0 * fl.face_dv, g_ij) * Vj
+                    if f.material[j] == f.material[i]:  # own body only (see renormalisation.py)
+                        g_ij = gradient_weight(Li, Ki, gW, (wp.length(gW) / r) * quadratic_terms(x_ji, prm.h))
+                        gv += wp.outer(2.0 * fl.face_dv, g_ij) * Vj
         if wp.static(consistent):
             acc_rho -= f.rho[i] * wp.trace(f.grad_v[i])
         m = f.materials[f.material[i]]

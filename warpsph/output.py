@@ -8,8 +8,12 @@ Contract (other tools rely on it):
   ``case_path`` (absolute path of the case file, to find its hooks on ``--resume``),
   ``complete`` (True once the run has reached ``time.end``), ``status`` (``running``, ``ok``,
   ``failed: <guard diagnostic>`` or ``interrupted (SIGTERM): ...``);
-* ``/probes/time`` (s) and one dataset per probe (``tip_deflection`` [m], ``root_moment``
-  [N m/m], ``kinetic_energy`` [J/m] for the beam), each with ``unit`` and ``description``;
+* ``/probes/time`` (s, counted from the scene's time origin: the start for the beam, first
+  contact for the wedge; the group attribute ``time_origin`` is that instant in simulated time
+  since the start) and one dataset per probe (``tip_deflection`` [m], ``root_moment``
+  [N m/m], ``kinetic_energy`` [J/m] for the beam; ``keel_pressure``, ``pressure_x045`` [Pa],
+  ``midspan_deflection`` [m] for the wedge), each with ``unit`` and ``description``;
+  snapshot ``time`` attributes use the same clock;
 * ``/snapshots/<n>/`` with ``x`` (n, 2) m, ``u`` (n, 2) displacement m, ``v`` (n, 2) m/s, ``rho`` kg/m^3, ``p`` Pa,
   ``stress`` (n, 3, 3) the full Cauchy stress sigma = -p I + S (plane strain), ``kind``,
   and attribute ``time``;
@@ -36,7 +40,7 @@ from . import checkpoint as ckpt
 class Writer:
     """Writes one run file; :meth:`reopen` continues an existing one from its checkpoint."""
 
-    def __init__(self, path, case, model, scheme_label: str, device: str, info: dict):
+    def __init__(self, path, case, model, scheme_label: str, device: str, info: dict, time_origin: float = 0.0):
         self.f = h5py.File(path, "w")
         self.model = model
         self.n_snap = 0
@@ -56,7 +60,7 @@ class Writer:
         a["status"] = "running"
         for k, v in info.items():
             a[f"info.{k}"] = v
-        self.f.create_group("probes")
+        self.f.create_group("probes").attrs["time_origin"] = float(time_origin)
         self.f.create_group("snapshots")
         self.f.flush()
 

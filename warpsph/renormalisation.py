@@ -37,6 +37,13 @@ for the linear fit, whose interior value is 1 and flat-surface value about 0.5; 
 the quadratic fit's Schur complement, whose flat-surface normal eigenvalue is 0.053 and
 corner value 0.035 at h/dx = 1.5, the one-sided second-order stencil), so an isolated
 particle gets a finite L.
+
+Only neighbours of the same material enter the sums: a particle's gradients are those of its
+own body. Across a fluid-structure interface the tangential velocity jumps (inviscid slip), and
+a solid's strain rate built with the fluid's velocities would turn the slip into shear stress;
+the bodies interact through the pair fluxes (the Riemann interface state) alone. For the same
+reason the consistent momentum sum (which uses the gradient's pair weights) applies to pairs of
+one material; pairs of two materials keep the paper's sums.
 """
 
 from __future__ import annotations
@@ -119,7 +126,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
         for j in wp.hash_grid_query(grid, wp.vec3(xi[0], xi[1], 0.0), radius):
             d = f.x[j] - xi
             r = wp.length(d)
-            if j != i and r < radius and f.mass[j] > 0.0:
+            if j != i and r < radius and f.mass[j] > 0.0 and f.material[j] == f.material[i]:
                 w = -F(r, h) * (f.mass[j] / f.rho[j])
                 gW = w * d  # grad_i W_ij V_j
                 M += wp.outer(d, gW)

@@ -103,6 +103,7 @@ class _Sim:
     probes: ProbeSet
     guard: Guard
     info: dict
+    time_origin: float  #: simulated time [s] the output clock calls 0 (first contact for the wedge)
 
 
 def _build(case: Case, dev, use_graph) -> _Sim:
@@ -116,9 +117,10 @@ def _build(case: Case, dev, use_graph) -> _Sim:
     a = model.state(v=scene.velocity)
     b = State(model.n_total, dev)
     b.assign(a)
-    probes = ProbeSet(scene.probes, model, int(math.ceil(t_cfg["end"] / t_cfg["probe_interval"])) + 2)
+    n_rows = int(math.ceil((t_cfg["end"] + scene.time_origin) / t_cfg["probe_interval"])) + 2
+    probes = ProbeSet(scene.probes, model, n_rows)
     guard = Guard(model, scene.bounds, solver.neighbours.radius, case["run.max_energy_growth"])
-    return _Sim(case, scheme, model, solver, a, b, probes, guard, scene.info)
+    return _Sim(case, scheme, model, solver, a, b, probes, guard, scene.info, scene.time_origin)
 
 
 def _chunk(span: float, dt_fixed: float, dt_cfl: float):
@@ -145,16 +147,19 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
     if t_cfg["dt"] > dt_cfl * 1.0001:
         log(f"warning: time.dt = {t_cfg['dt']:.3e} s exceeds the CFL estimate {dt_cfl:.3e} s")
     snap_every = t_cfg["snapshot_interval"] or math.inf
-    progress = ckpt.Progress(dt_cfl=dt_cfl, next_snapshot=snap_every,
+    # the clock reads 0 at the scene's time origin (first contact for the wedge); time.end is
+    # counted from there
+    t0 = -sim.time_origin
+    progress = ckpt.Progress(time=t0, dt_cfl=dt_cfl, next_snapshot=snap_every,
                              next_checkpoint=t_cfg["checkpoint_interval"] or snap_every)
-    writer = Writer(out, case, sim.model, sim.scheme.label, str(dev), sim.info)
+    writer = Writer(out, case, sim.model, sim.scheme.label, str(dev), sim.info, sim.time_origin)
     log(f"{case['case.name']}: {sim.scheme.label}, {sim.model.n_real} particles "
         f"({sim.model.ghost_capacity} ghost slots), h = {sim.model.h:.4g} m, dt(CFL) = {dt_cfl:.3e} s, device {dev}")
-    sim.probes.sample(sim.a, 0.0)
-    sim.guard.scan(sim.a, 0, 0.0)
+    sim.probes.sample(sim.a, t0)
+    sim.guard.scan(sim.a, 0, t0)
     problem = sim.guard.check()
     if problem is None:
-        writer.snapshot(sim.a, 0.0)
+        writer.snapshot(sim.a, t0)
     return _loop(sim, writer, progress, out, str(dev), log, problem)
 
 

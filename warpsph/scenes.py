@@ -1,7 +1,8 @@
 """Scene builders: from a validated case to particles, boundaries and probes.
 
 A scene states only what its physics needs: the beam creates no fluid, and with the
-default particle clamp no ghosts either.
+default particle clamp no ghosts either; the wedge (`wedge.py`) models half the symmetric
+scene behind a mirror and only the water its probes can hear.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ class Scene:
     probes: list
     bounds: tuple
     info: dict = field(default_factory=dict)
+    time_origin: float = 0.0  #: simulated time [s] that the output clock calls 0 (time.end counts from it)
 
 
 @dataclass(frozen=True)
@@ -228,8 +230,11 @@ def build_rings(case, device) -> Scene:
     return Scene(model, v, probes, bounds, info)
 
 
+from .wedge import WEDGE  # noqa: E402  (the wedge module builds on Scene and SceneType above)
+
 SCENES = {"beam": SceneType(_beam_schema(), _beam_check, build_beam, _beam_acoustic),
-          "rings": SceneType(_rings_schema(), _rings_check, build_rings)}
+          "rings": SceneType(_rings_schema(), _rings_check, build_rings),
+          "wedge": WEDGE}
 
 
 def build_scene(case, device) -> Scene:

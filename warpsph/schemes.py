@@ -64,7 +64,10 @@ class Scheme:
 
 @wp.func
 def pair_weights(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, f: Fields, prm: PairParams) -> wp.mat22:
-    """Rows: g_ij and g_ji, the pair weights of i's and j's renormalised gradients."""
+    """Rows: g_ij and g_ji, the pair weights of i's and j's renormalised gradients.
+
+    Gradients are taken over a particle's own material (renormalisation.py), so the consistent
+    sums apply to pairs of one material; the fluxes keep the paper's sums for mixed pairs."""
     wq = (wp.length(gW) / r) * quadratic_terms(x_ji, prm.h)
     g_ij = gradient_weight(f.L[i], f.K[i], gW, wq)
     g_ji = gradient_weight(f.L[j], f.K[j], -gW, wq)
@@ -81,7 +84,7 @@ def _central_flux(diffusive: bool, consistent: bool):
         sig_i = cauchy(f.p[i], f.S[i])
         sig_j = cauchy(f.p[j], f.S[j])
         out = PairFlux()
-        if wp.static(consistent):
+        if wp.static(consistent) and f.material[j] == f.material[i]:
             g = pair_weights(i, j, x_ji, r, gW, f, prm)
             out.acc = consistent_stress_force(sig_i, g[0], sig_j, g[1], rho_i, Vj)
         else:
@@ -122,7 +125,7 @@ def _riemann_p_flux(muscl: str, consistent: bool):
         vbar = 0.5 * (f.v[i] + f.v[j])
         out = PairFlux()
         out.face_dv = (star[0] - wp.dot(vbar, e)) * e
-        if wp.static(consistent):
+        if wp.static(consistent) and f.material[j] == f.material[i]:
             g = pair_weights(i, j, x_ji, r, gW, f, prm)
             out.acc = consistent_stress_force(cauchy(f.p[i], f.S[i]), g[0], cauchy(f.p[j], f.S[j]), g[1], f.rho[i], Vj)
             out.acc += interface_pressure_force(star[1] - 0.5 * (f.p[i] + f.p[j]), f.rho[i], gW, Vj)
@@ -130,7 +133,7 @@ def _riemann_p_flux(muscl: str, consistent: bool):
         else:
             out.drho = interface_density_rate(f.rho[i], f.v[i], star[0] * e, gW, Vj)
             out.acc = interface_pressure_force(star[1], f.rho[i], gW, Vj)
-            if mi.fluid == 0:
+            if mi.fluid == 0 and mj.fluid == 0:  # no deviatoric term in a pair with a fluid (paper IV.B)
                 out.acc += ((f.S[i] + f.S[j]) * gW) * (Vj / f.rho[i])
         return out
 
@@ -176,7 +179,7 @@ def _riemann_sigma_flux(muscl: str, consistent: bool):
         traction = wp.vec2(star[1], star[2])
         out = PairFlux()
         out.face_dv = (star[0] - wp.dot(vbar, e)) * e
-        if wp.static(consistent):
+        if wp.static(consistent) and f.material[j] == f.material[i]:
             sig_i = cauchy(f.p[i], f.S[i])
             sig_j = cauchy(f.p[j], f.S[j])
             g = pair_weights(i, j, x_ji, r, gW, f, prm)
