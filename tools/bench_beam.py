@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
-import time
 from pathlib import Path
 
 import warp as wp
@@ -21,30 +19,48 @@ import warp as wp
 import warpsph
 from warpsph.model import State
 from warpsph.scenes import build_scene
-from warpsph.schemes import MUSCL_OPTIONS, get_scheme
+from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL
 from warpsph.solver import Solver
+
+from benchlib import device_name, measure, parse_variant, variant_scheme
 
 BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
 
 
-def bench(resolution, scheme, muscl, device, steps, use_graph):
-    case = warpsph.load_case(BEAM, {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl})
+def beam_solver(resolution, label, device, use_graph):
+    """(solver, a, b) for the beam case at H/dx = ``resolution`` with variant ``label``.
+
+    ``a`` holds the initial state (first-mode velocity), ``b`` is the swap state; dt is the
+    acoustic CFL limit. The quadratic fit runs at its stability limit cfl = 0.2.
+    """
+    scheme, muscl, gradient, momentum = parse_variant(label)
+    o = {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl,
+         "solver.gradient": gradient, "solver.momentum": momentum}
+    if gradient == "quadratic":
+        o["solver.cfl"] = QUADRATIC_MAX_CFL
+    case = warpsph.load_case(BEAM, o)
     scene = build_scene(case, device)
     m = scene.model
-    solver = Solver(m, get_scheme(scheme, muscl), cfl=case["solver.cfl"], bounds=scene.bounds, use_graph=use_graph)
+    solver = Solver(m, variant_scheme(label), cfl=case["solver.cfl"], bounds=scene.bounds, use_graph=use_graph)
     a = m.state(v=scene.velocity)
     b = State(m.n_total, m.device)
     b.assign(a)
     solver.set_dt(solver.stable_dt(a))
     solver.advance(a, b, 2)  # compile, capture
-    wp.synchronize_device(m.device)
-    t0 = time.perf_counter()
-    solver.advance(a, b, steps)
-    wp.synchronize_device(m.device)
-    wall = time.perf_counter() - t0
-    return {"scheme": get_scheme(scheme, muscl).label, "resolution": resolution, "n_particles": m.n_real,
+    return solver, a, b
+
+
+def bench(resolution, label, device, steps, use_graph, target_s=1.0):
+    """One row: steps/s and ns per particle-step of ``Solver.advance`` on the beam.
+
+    ``steps`` None picks the count from a 2-step probe so the timing lasts ``target_s`` [s].
+    """
+    solver, a, b = beam_solver(resolution, label, device, use_graph)
+    n = solver.model.n_real
+    steps, wall = measure(lambda k: solver.advance(a, b, k), solver.model.device, steps, target_s)
+    return {"scheme": solver.scheme.label, "resolution": resolution, "n_particles": n,
             "steps": steps, "wall_s": wall, "steps_per_s": steps / wall,
-            "ns_per_particle_step": 1e9 * wall / (steps * m.n_real), "graph": bool(solver.use_graph)}
+            "ns_per_particle_step": 1e9 * wall / (steps * n), "graph": bool(solver.use_graph)}
 
 
 def main():
@@ -52,7 +68,7 @@ def main():
     p.add_argument("--device", default="cpu")
     p.add_argument("--resolutions", type=int, nargs="+", default=[10, 20])
     p.add_argument("--schemes", nargs="+", default=["delta"],
-                   help="scheme or scheme+muscl labels, or 'all'")
+                   help="variant labels scheme[+muscl][:gradient,momentum], or 'all'")
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--no-graph", action="store_true")
     p.add_argument("--json")
@@ -62,14 +78,13 @@ def main():
     dev = wp.get_device(args.device)
     labels = ([f"{s}+{m}" if m != "none" else s for s, ms in MUSCL_OPTIONS.items() for m in ms]
               if args.schemes == ["all"] else args.schemes)
-    name = dev.name if dev.is_cuda else platform.processor() or platform.machine()
+    name = device_name(dev)
     rows = []
     print(f"device {dev} ({name}), warp {wp.__version__}, {args.steps} steps per point")
     print(f"{'scheme':22s} {'H/dx':>5s} {'particles':>9s} {'steps/s':>10s} {'ns/p-step':>10s} {'wall s':>8s}")
     for label in labels:
-        scheme, _, muscl = label.partition("+")
         for res in args.resolutions:
-            r = bench(res, scheme, muscl or "none", args.device, args.steps, not args.no_graph)
+            r = bench(res, label, args.device, args.steps, not args.no_graph)
             r["device"], r["device_name"] = str(dev), name
             rows.append(r)
             print(f"{r['scheme']:22s} {res:5d} {r['n_particles']:9d} {r['steps_per_s']:10.0f} "

@@ -1,0 +1,63 @@
+"""Timing helpers shared by the benchmark tools (tools/bench.py, tools/bench_beam.py).
+
+``measure(run, device)`` times ``run(n)`` (n repetitions of the measured work, e.g.
+``Solver.advance`` over n steps) between two device synchronisations. Without a fixed
+count it first times a probe of ``PROBE`` repetitions and scales it so the timed section
+lasts about ``target_s`` seconds.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+
+import warp as wp
+
+from warpsph.schemes import get_scheme
+
+PROBE = 2  #: repetitions of the probe run (Solver.advance needs an even count)
+MAX_REPS = 200_000
+
+
+def device_name(dev) -> str:
+    """The GPU's name (e.g. "NVIDIA H100 80GB HBM3") or the host's processor."""
+    return dev.name if dev.is_cuda else platform.processor() or platform.machine()
+
+
+def parse_variant(label: str):
+    """``scheme[+muscl][:gradient,momentum]`` -> (scheme, muscl, gradient, momentum)."""
+    base, _, opts = label.partition(":")
+    scheme, _, muscl = base.partition("+")
+    gradient, momentum = opts.split(",") if opts else ("linear", "paper")
+    return scheme, muscl or "none", gradient, momentum
+
+
+def variant_scheme(label: str):
+    """The Scheme of a variant label (see ``parse_variant``)."""
+    return get_scheme(*parse_variant(label))
+
+
+def timed(run, n: int, device) -> float:
+    """Wall time [s] of ``run(n)``, synchronised before and after."""
+    wp.synchronize_device(device)
+    t0 = time.perf_counter()
+    run(n)
+    wp.synchronize_device(device)
+    return time.perf_counter() - t0
+
+
+def reps_for(probe_s: float, target_s: float) -> int:
+    """Even repetition count that makes the timed section last about ``target_s`` [s]."""
+    per_rep = max(probe_s / PROBE, 1e-9)
+    n = int(round(target_s / per_rep / 2.0)) * 2
+    return min(max(n, PROBE), MAX_REPS)
+
+
+def measure(run, device, reps: int | None = None, target_s: float = 1.0):
+    """(repetitions, wall time [s]) of ``run``; ``reps`` None picks them from a probe.
+
+    The caller has already run ``run`` once (compilation, graph capture).
+    """
+    if reps is None:
+        reps = reps_for(timed(run, PROBE, device), target_s)
+    return reps, timed(run, reps, device)
