@@ -2,8 +2,8 @@
 
 ``measure(run, device)`` times ``run(n)`` (n repetitions of the measured work, e.g.
 ``Solver.advance`` over n steps) between two device synchronisations. Without a fixed
-count it first times a probe of ``PROBE`` repetitions and scales it so the timed section
-lasts about ``target_s`` seconds.
+count it first times a probe of ``PROBE`` repetitions, then a second probe scaled to a
+tenth of ``target_s``, and scales that so the timed section lasts about ``target_s`` seconds.
 """
 
 from __future__ import annotations
@@ -46,9 +46,9 @@ def timed(run, n: int, device) -> float:
     return time.perf_counter() - t0
 
 
-def reps_for(probe_s: float, target_s: float) -> int:
+def reps_for(probe_s: float, probe_reps: int, target_s: float) -> int:
     """Even repetition count that makes the timed section last about ``target_s`` [s]."""
-    per_rep = max(probe_s / PROBE, 1e-9)
+    per_rep = max(probe_s / probe_reps, 1e-9)
     n = int(round(target_s / per_rep / 2.0)) * 2
     return min(max(n, PROBE), MAX_REPS)
 
@@ -59,5 +59,6 @@ def measure(run, device, reps: int | None = None, target_s: float = 1.0):
     The caller has already run ``run`` once (compilation, graph capture).
     """
     if reps is None:
-        reps = reps_for(timed(run, PROBE, device), target_s)
+        first = reps_for(timed(run, PROBE, device), PROBE, 0.1 * target_s)
+        reps = reps_for(timed(run, first, device), first, target_s)
     return reps, timed(run, reps, device)

@@ -1,0 +1,48 @@
+"""tools/bench.py on the CPU at a tiny size: JSON rows, baselines, and the bytes-floor count."""
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from warpsph.schemes import get_scheme
+
+TOOLS = Path(__file__).resolve().parents[1] / "tools"
+FIELDS = ("case", "variant", "n_particles", "steps", "wall_s", "ns_per_particle_step", "steps_per_s",
+          "ratio_to_baseline", "floor_ns_per_particle_step", "time_over_floor")
+
+
+@pytest.fixture
+def bench(monkeypatch):
+    monkeypatch.syspath_prepend(str(TOOLS))
+    import bench as module
+    return module
+
+
+def test_rows_on_cpu(bench, tmp_path):
+    out = tmp_path / "bench.json"
+    bench.main(["--device", "cpu", "--sizes", "600", "--steps", "2", "--beam", "4", "--schemes", "delta",
+                "--json", str(out)])
+    data = json.loads(out.read_text())
+    assert data["warp"] and data["device_name"] and data["bandwidth_B_per_s"] > 0
+    rows = data["rows"]
+    assert {(r["case"], r["variant"]) for r in rows} == {("beam", "baseline"), ("beam", "delta"),
+                                                          ("block", "baseline"), ("block", "delta")}
+    for r in rows:
+        assert all(k in r for k in FIELDS), r
+        for k in FIELDS[2:]:
+            assert math.isfinite(r[k]) and r[k] > 0, (k, r)
+        assert r["finite"]
+    base = {r["case"]: r["ns_per_particle_step"] for r in rows if r["variant"] == "baseline"}
+    for r in rows:
+        assert r["ratio_to_baseline"] == pytest.approx(r["ns_per_particle_step"] / base[r["case"]])
+
+
+def test_floor_counts(bench):
+    """The delta step's floor: 2 x (lift 20 + grid 40 + renorm 68 + rates 108) + advances 132 + 140 bytes."""
+    delta = bench.step_passes(get_scheme("delta"), 0.0)
+    assert delta == {"lift": 40, "grid": 80, "renorm": 136, "rates": 216, "advance": 272}
+    richer = bench.step_passes(get_scheme("riemann_sigma", "test1"), 0.0)
+    assert sum(richer.values()) > sum(delta.values())
+    assert bench.baseline_bytes(0.0) == 40 + 4 + 12 + 4 + 4

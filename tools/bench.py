@@ -1,0 +1,363 @@
+#!/usr/bin/env python3
+"""Issue-7 benchmark: every scheme variant against a hash-grid baseline and the bytes-moved floor.
+
+    python tools/bench.py --device cuda:0 --json out/bench.json
+    python tools/bench.py --device cpu --sizes 2000 --steps 4 --beam 4 --schemes delta
+
+What is timed
+    ``Solver.advance`` (explicit midpoint: two evaluations of the rates per step) after
+    compilation and, on CUDA, CUDA-graph capture, between two device synchronisations.
+    Cases: a steel block (lattice dx = 1 mm, h = 1.5 dx, about N particles, nx : ny = 2 : 1,
+    free surfaces, no ghosts) started with a smooth random velocity field (four random
+    Fourier modes, rms 0.1 m/s, plus 1 % white noise) so that no rate is trivially zero;
+    and the beam case (tools/bench_beam.py) at H/dx = ``--beam``. Without ``--steps`` the
+    step count comes from a 2-step probe, scaled so each timing lasts ``--target-s``.
+
+Default plan (no ``--sizes``): every variant at N = 10 k and 1 M, the ``--full`` variants
+(delta, riemann_sigma+test1) also at 100 k and 4 M, and the beam at H/dx = 10, 20, 40 for
+every variant. With ``--sizes`` every variant runs at exactly those sizes (plus
+``--full-sizes`` for the full variants). A point that would start after ``--budget-s``
+seconds is skipped (listed in the JSON); the JSON is rewritten after every row.
+
+Baseline (per block size and per beam resolution, same positions): one ``wp.HashGrid.build``
+plus one density-summation pair loop rho_i = sum_j m_j W_ij (Wendland C2, one thread per
+particle), repeated and timed the same way (one CUDA graph replayed). Every row reports
+its ns per particle-step over the baseline's ns per particle.
+
+Bytes-moved floor (per particle, float32; an honest lower bound: each array read once per
+pass that needs it and written once, neighbour data assumed served from cache, nothing
+counted for atomics, sort passes beyond one, or ghosts, which these cases do not have):
+
+    lift    read x (8)                                   write points (12)
+    grid    read points (12), (cell, id) once to sort (8), sorted cells (4)
+            write (cell, id) (8), sorted (cell, id) (8), cell table memset 8 B per cell
+    renorm  read grid ids (4), cell table (8 B per cell), x (8), mass (4), rho (4), v (8),
+            p (4) if grad p or grad sigma, S (16) if grad sigma
+            write L (16), grad_v (16), K (24) if quadratic, grad_rho (8), grad_p (8),
+            grad_sigma (32) where the scheme needs them
+    rates   read grid ids, cell table, x, mass, rho, v, p, S, material (4), kind (4),
+            grad_v (16), the scheme's grad_rho / grad_p / grad_sigma, L (16) for eq. 45 or
+            the consistent momentum, K (24) with those under the quadratic fit
+            write drho (4), dv (8), dS (16), dp (4) if the pressure is integrated
+    advance read x0, u, v, e, S, rates, kind, material (+ p, dp if integrated; + the
+            midpoint v in the second half) ; write x, u, v, rho, e, p, S (52)
+
+One step = 2 x (lift + grid + renorm + rates) + 2 advances; the baseline = grid + density
+(read ids, cell table, points, mass; write rho). Floor time = bytes / bandwidth: nominal
+H100 SXM 3.35 TB/s, H100 PCIe 2.0, H100 NVL 3.9, H200 4.8 TB/s from the device name,
+else a measured device copy; ``--bandwidth`` overrides. The next optimisations and their
+predicted gains against this floor: docs/PERFORMANCE.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from warpsph.model import FREE, Material, Model, State
+from warpsph.neighbours import Neighbours
+from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL
+from warpsph.smoothing import smoothing_funcs
+from warpsph.solver import Solver
+
+from bench_beam import beam_solver
+from benchlib import device_name, measure, parse_variant, variant_scheme
+
+STEEL = Material("steel", 7800.0, 200e9, 0.3)
+BLOCK_DX = 1.0e-3  #: block lattice spacing [m]
+H_OVER_DX = 1.5
+VARIANTS = ([s if m == "none" else f"{s}+{m}" for s, ms in MUSCL_OPTIONS.items() if s != "plain" for m in ms]
+            + ["delta:quadratic,consistent"])
+FULL = ["delta", "riemann_sigma+test1"]
+PLAN_SIZES, PLAN_FULL_SIZES = [10_000, 1_000_000], [100_000, 4_000_000]
+NOMINAL_BANDWIDTH = [("H100 PCIe", 2.0e12), ("H100 NVL", 3.9e12), ("H100", 3.35e12), ("H200", 4.8e12)]  #: B/s
+
+# bytes per particle of each array (float32, int32)
+SIZE = {"x": 8, "u": 8, "v": 8, "e": 4, "p": 4, "S": 16, "rho": 4, "x0": 8, "mass": 4, "material": 4, "kind": 4,
+        "points": 12, "pair": 8, "cell": 4, "id": 4, "L": 16, "K": 24, "grad_rho": 8, "grad_p": 8, "grad_v": 16,
+        "grad_sigma": 32, "drho": 4, "dv": 8, "dS": 16, "dp": 4}
+
+_W, _ = smoothing_funcs(2)
+
+
+# -- cases ---------------------------------------------------------------------------
+def block_velocity(x, amplitude, seed=0):
+    """Smooth random velocity field [m/s]: four random Fourier modes, rms ``amplitude``, 1 % noise."""
+    rng = np.random.default_rng(seed)
+    xi = (x - x.min(axis=0)) / np.ptp(x, axis=0)
+    v = np.zeros_like(x)
+    for _ in range(4):
+        k = 2.0 * np.pi * rng.integers(1, 4, size=2)
+        v += rng.normal(size=2) * np.sin(xi @ k + rng.uniform(0.0, 2.0 * np.pi))[:, None]
+    v *= amplitude / np.sqrt((v**2).sum(axis=1).mean())
+    return v + 0.01 * amplitude * rng.normal(size=x.shape)
+
+
+def block_model(n, device):
+    """Steel block of about ``n`` particles, nx = 2 ny, spacing BLOCK_DX, all FREE."""
+    ny = max(2, round(math.sqrt(n / 2)))
+    nx = max(2, round(n / ny))
+    X, Y = np.meshgrid((np.arange(nx) + 0.5) * BLOCK_DX, (np.arange(ny) + 0.5) * BLOCK_DX, indexing="ij")
+    x = np.stack([X.ravel(), Y.ravel()], axis=1)
+    k = len(x)
+    return Model(x0=x, mass=np.full(k, STEEL.density * BLOCK_DX**2), material=np.zeros(k, np.int32),
+                 kind=np.full(k, FREE, np.int32), v_prescribed=np.zeros((k, 2)), materials=[STEEL],
+                 dx=BLOCK_DX, h=H_OVER_DX * BLOCK_DX, device=device)
+
+
+def block_solver(model, label):
+    """(solver, a, b) on ``model`` with variant ``label``, dt at the CFL limit, compiled and captured."""
+    cfl = QUADRATIC_MAX_CFL if parse_variant(label)[2] == "quadratic" else 0.3
+    solver = Solver(model, variant_scheme(label), cfl=cfl)
+    x = model.x0.numpy().astype(np.float64)
+    a = model.state(v=block_velocity(x, 0.1))
+    b = State(model.n_total, model.device)
+    b.assign(a)
+    solver.set_dt(solver.stable_dt(a))
+    solver.advance(a, b, 2)
+    return solver, a, b
+
+
+# -- baseline ------------------------------------------------------------------------
+@wp.kernel
+def density_sum(grid: wp.uint64, points: wp.array(dtype=wp.vec3), mass: wp.array(dtype=float), h: float,
+                radius: float, rho: wp.array(dtype=float)):
+    """rho_i = sum_j m_j W(|x_j - x_i|, h) [kg/m^3] over the hash-grid neighbours (i included)."""
+    i = wp.tid()
+    xi = points[i]
+    s = float(0.0)
+    for j in wp.hash_grid_query(grid, xi, radius):
+        r = wp.length(points[j] - xi)
+        if r < radius:
+            s += mass[j] * _W(r, h)
+    rho[i] = s
+
+
+def replay(once, device):
+    """``run(k)``: ``once`` k times, as one captured CUDA graph replayed on CUDA."""
+    if not device.is_cuda:
+        return lambda k: [once() for _ in range(k)]
+    with wp.ScopedCapture(device=device) as cap:
+        once()
+    return lambda k: [wp.capture_launch(cap.graph) for _ in range(k)]
+
+
+def baseline(model, reps, target_s):
+    """(neighbours, reps, wall [s], rho finite) of hash-grid build + density sum at the model's x0."""
+    d, n = model.device, model.n_real
+    x = model.x0.numpy()
+    nb = Neighbours(n, model.h, x.min(axis=0), x.max(axis=0), d)
+    nb.build(model.x0)
+    rho = wp.zeros(n, dtype=float, device=d)
+
+    def once():
+        nb.grid.build(nb.points, nb.radius)
+        wp.launch(density_sum, dim=n, inputs=[nb.grid.id, nb.points, model.mass, model.h, nb.radius], outputs=[rho],
+                  device=d)
+
+    once()
+    wp.synchronize_device(d)
+    reps, wall = measure(replay(once, d), d, reps, target_s)
+    return nb, reps, wall, bool(np.isfinite(rho.numpy()).all())
+
+
+# -- bytes-moved floor ---------------------------------------------------------------
+def cells_per_particle(nb: Neighbours, n: int) -> float:
+    """Hash-grid cells per particle (the cell table is memset every build and read by every query)."""
+    g = nb.grid
+    return g._dim_x * g._dim_y * g._dim_z / n
+
+
+def _bytes(*names) -> int:
+    return sum(SIZE[k] for k in names)
+
+
+def grid_bytes(cells: float) -> float:
+    """Hash-grid build [B/particle]: cell keys, one sort pass of (cell, id), offsets, cell-table memset."""
+    return _bytes("points", "cell", "id") + 2 * SIZE["pair"] + SIZE["cell"] + 8.0 * cells
+
+
+def evaluation_bytes(scheme, cells: float) -> dict:
+    """Bytes per particle of each pass of one evaluation of the rates (see the module docstring)."""
+    quad = scheme.gradient == "quadratic"
+    need_p = scheme.need_grad_p or scheme.need_grad_sigma
+    grads = [g for g, on in (("grad_rho", scheme.need_grad_rho), ("grad_p", scheme.need_grad_p),
+                             ("grad_sigma", scheme.need_grad_sigma)) if on]
+    uses_L = scheme.grad_v_from_faces or scheme.consistent
+    query = SIZE["id"] + 8.0 * cells
+    renorm_r = _bytes("x", "mass", "rho", "v") + need_p * SIZE["p"] + scheme.need_grad_sigma * SIZE["S"]
+    renorm_w = _bytes("L", "grad_v", *grads) + quad * SIZE["K"]
+    rates_r = (_bytes("x", "mass", "rho", "v", "p", "S", "material", "kind", "grad_v", *grads)
+               + uses_L * (SIZE["L"] + quad * SIZE["K"]))
+    rates_w = _bytes("drho", "dv", "dS") + scheme.stress_pressure * SIZE["dp"]
+    return {"lift": _bytes("x", "points"), "grid": grid_bytes(cells), "renorm": query + renorm_r + renorm_w,
+            "rates": query + rates_r + rates_w}
+
+
+def advance_bytes(scheme, second: bool) -> int:
+    """Bytes per particle of one integration launch (``second``: reads the midpoint velocity too)."""
+    r = _bytes("x0", "u", "v", "e", "S", "drho", "dv", "dS", "kind", "material") + second * SIZE["v"]
+    r += scheme.stress_pressure * _bytes("p", "dp")
+    return r + _bytes("x", "u", "v", "rho", "e", "p", "S")
+
+
+def step_passes(scheme, cells: float) -> dict:
+    """Floor bytes per particle-step by pass: two evaluations and the two integration launches."""
+    out = {k: 2.0 * b for k, b in evaluation_bytes(scheme, cells).items()}
+    out["advance"] = advance_bytes(scheme, False) + advance_bytes(scheme, True)
+    return out
+
+
+def baseline_bytes(cells: float) -> float:
+    """Floor bytes per particle of the baseline: grid build plus density sum."""
+    return grid_bytes(cells) + SIZE["id"] + 8.0 * cells + _bytes("points", "mass", "rho")
+
+
+def bandwidth(dev, override):
+    """(memory bandwidth [B/s], source): the override, the nominal figure of a known GPU, or a measured copy."""
+    if override:
+        return float(override), "--bandwidth"
+    for key, bw in NOMINAL_BANDWIDTH:
+        if dev.is_cuda and key in dev.name:
+            return bw, f"nominal {key}"
+    n = (1 << 26) if dev.is_cuda else (1 << 22)
+    src, dst = wp.zeros(n, dtype=float, device=dev), wp.zeros(n, dtype=float, device=dev)
+    wp.copy(dst, src)
+    reps, wall = measure(lambda k: [wp.copy(dst, src) for _ in range(k)], dev, None, 0.3)
+    return 2.0 * 4 * n * reps / wall, "measured copy"
+
+
+# -- rows ----------------------------------------------------------------------------
+def row(case, variant, n, steps, wall, floor_bytes, bw, base_ns=None, **extra):
+    """One table row; times in ns per particle-step, the floor at bandwidth ``bw`` [B/s]."""
+    ns = 1e9 * wall / (steps * n)
+    floor_ns = 1e9 * floor_bytes / bw
+    return {"case": case, "variant": variant, "n_particles": n, "steps": steps, "wall_s": wall,
+            "ns_per_particle_step": ns, "steps_per_s": steps / wall,
+            "ratio_to_baseline": ns / base_ns if base_ns else 1.0, "floor_bytes_per_particle_step": floor_bytes,
+            "floor_ns_per_particle_step": floor_ns, "time_over_floor": ns / floor_ns, **extra}
+
+
+def baseline_row(case, model, args, bw, **extra):
+    nb, reps, wall, finite = baseline(model, args.steps, args.target_s)
+    n = model.n_real
+    return row(case, "baseline", n, reps, wall, baseline_bytes(cells_per_particle(nb, n)), bw, finite=finite, **extra)
+
+
+def solver_row(case, label, solver, a, b, args, bw, base_ns, **extra):
+    n = solver.model.n_real
+    steps, wall = measure(lambda k: solver.advance(a, b, k), solver.model.device, args.steps, args.target_s)
+    finite = bool(np.isfinite(a.v.numpy()).all() and np.isfinite(a.S.numpy()).all())
+    passes = step_passes(solver.scheme, cells_per_particle(solver.neighbours, n))
+    return row(case, label, n, steps, wall, sum(passes.values()), bw, base_ns, finite=finite,
+               graph=bool(solver.use_graph), floor_bytes_by_pass=passes, **extra)
+
+
+HEADER = (f"{'case':5s} {'variant':34s} {'N':>8s} {'steps':>7s} {'wall s':>7s} {'ns/p-step':>10s} {'steps/s':>9s} "
+          f"{'x base':>7s} {'floor ns':>9s} {'t/floor':>8s}")
+
+
+def format_row(r) -> str:
+    name = r["variant"] + ("" if r.get("resolution") is None else f" H/dx={r['resolution']}")
+    return (f"{r['case']:5s} {name:34s} {r['n_particles']:8d} {r['steps']:7d} {r['wall_s']:7.3f} "
+            f"{r['ns_per_particle_step']:10.3f} {r['steps_per_s']:9.0f} {r['ratio_to_baseline']:7.2f} "
+            f"{r['floor_ns_per_particle_step']:9.4f} {r['time_over_floor']:8.1f}"
+            + ("" if r["finite"] else "  NON-FINITE"))
+
+
+# -- plan and main -------------------------------------------------------------------
+def plan(args):
+    """(sizes, {size: variants}) of the block points."""
+    labels = VARIANTS if args.schemes == ["all"] else args.schemes
+    sizes = PLAN_SIZES if args.sizes is None else args.sizes
+    full_sizes = args.full_sizes if args.full_sizes is not None else (PLAN_FULL_SIZES if args.sizes is None else [])
+    points = {n: list(labels) for n in sizes}
+    for n in full_sizes:
+        points.setdefault(n, []).extend(v for v in labels if v in args.full and v not in points[n])
+    return labels, dict(sorted(points.items()))
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--device", default="cuda:0" if wp.get_cuda_device_count() else "cpu")
+    p.add_argument("--sizes", type=int, nargs="+", help="block sizes N for every variant (default 10000 1000000)")
+    p.add_argument("--full-sizes", type=int, nargs="*", help="extra sizes for the --full variants "
+                   "(default 100000 4000000 without --sizes, none with it)")
+    p.add_argument("--full", nargs="*", default=FULL, help="variants also run at --full-sizes")
+    p.add_argument("--schemes", nargs="+", default=["all"], help="variants scheme[+muscl][:gradient,momentum] or 'all'")
+    p.add_argument("--beam", type=int, nargs="*", default=[10, 20, 40], help="beam resolutions H/dx (none: skip)")
+    p.add_argument("--steps", type=int, help="fixed even step count (default: from a 2-step probe)")
+    p.add_argument("--target-s", type=float, default=1.0, help="duration of each timing [s] when probing")
+    p.add_argument("--bandwidth", type=float, help="memory bandwidth [B/s] for the floor")
+    p.add_argument("--budget-s", type=float, default=420.0, help="start no new point after this many seconds")
+    p.add_argument("--json")
+    args = p.parse_args(argv)
+    if args.steps is not None and (args.steps < 2 or args.steps % 2):
+        p.error("--steps must be even and >= 2")
+    return args
+
+
+def run_points(args, dev, bw, emit, out_of_time):
+    """Beam points (every variant per resolution), then block points per size, each after its baseline."""
+    labels, points = plan(args)
+    for res in args.beam:
+        model = None
+        for label in labels:
+            if out_of_time(f"beam {label} H/dx={res}"):
+                continue
+            solver, a, b = beam_solver(res, label, dev, True)
+            if model is None:
+                model = solver.model
+                base = emit(baseline_row("beam", model, args, bw, resolution=res))
+            emit(solver_row("beam", label, solver, a, b, args, bw, base["ns_per_particle_step"], resolution=res))
+    for n, variants in points.items():
+        if out_of_time(f"block baseline N={n}"):
+            continue
+        model = block_model(n, dev)
+        base = emit(baseline_row("block", model, args, bw))
+        for label in variants:
+            if not out_of_time(f"block {label} N={n}"):
+                emit(solver_row("block", label, *block_solver(model, label), args, bw, base["ns_per_particle_step"]))
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    t_start = time.perf_counter()
+    wp.config.quiet = True
+    wp.init()
+    dev = wp.get_device(args.device)
+    bw, bw_source = bandwidth(dev, args.bandwidth)
+    out = {"device": str(dev), "device_name": device_name(dev), "warp": wp.__version__, "bandwidth_B_per_s": bw,
+           "bandwidth_source": bw_source, "rows": [], "skipped": []}
+    print(f"device {dev} ({out['device_name']}), warp {wp.__version__}, bandwidth {bw / 1e12:.3f} TB/s ({bw_source})")
+    print(HEADER, flush=True)
+
+    def emit(r):
+        out["rows"].append(r)
+        print(format_row(r), flush=True)
+        if args.json:
+            Path(args.json).write_text(json.dumps(out, indent=1))
+        return r
+
+    def out_of_time(what):
+        late = time.perf_counter() - t_start > args.budget_s
+        if late:
+            out["skipped"].append(what)
+        return late
+
+    run_points(args, dev, bw, emit, out_of_time)
+    out["elapsed_s"] = time.perf_counter() - t_start
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
+    print(f"elapsed {out['elapsed_s']:.0f} s" + (f", skipped {len(out['skipped'])} points" if out["skipped"] else ""))
+    return out
+
+
+if __name__ == "__main__":
+    main()
