@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from helpers import block_model, lattice
-from warpsph.model import Wall
+from warpsph.model import FREE, Material, Model, Wall
 from warpsph.schemes import get_scheme
 from warpsph.solver import Solver
 
@@ -40,3 +40,24 @@ def test_ghosts_mirror_particles_and_complete_the_support(device, no_slip):
     L = solver.scratch.L.numpy()[:n]
     wall_row = (x[:, 0] < dx) & (x[:, 1] > 3 * dx) & (x[:, 1] < 7 * dx)
     assert np.allclose(L[wall_row], np.eye(2), atol=0.02)
+
+
+def test_ghost_density_is_hydrostatic_below_a_bottom_wall(device):
+    """Water under gravity: a ghost mirrored 2d below the bottom wall carries the hydrostatic
+    pressure of its depth, p_g - p_i = rho g 2d (eq. 50 with the hydrostatic sign)."""
+    water = Material("water", 1000.0, sound_speed=50.0, fluid=True)  # small c0: a resolvable density step
+    dx, g = 0.01, 9.81
+    x = lattice(8, 6, dx)  # bottom wall at y = 0
+    n = len(x)
+    model = Model(x0=x, mass=np.full(n, water.density * dx * dx), material=np.zeros(n, np.int32),
+                  kind=np.full(n, FREE, np.int32), v_prescribed=np.zeros((n, 2)), materials=[water], dx=dx,
+                  h=1.5 * dx, walls=[Wall(point=(0.0, 0.0), normal=(0.0, 1.0))], ghost_capacity=200,
+                  body_force=(0.0, -g), device=device)
+    state = model.state(v=np.zeros_like(x))
+    solver = Solver(model, get_scheme("riemann_p"))
+    solver.evaluate(state)
+    count = int(solver.ghosts.count.numpy()[0])
+    src = solver.ghosts.source.numpy()[:count]
+    p = state.p.numpy()
+    depth = 2 * x[src, 1]  # the ghost lies 2d below its source
+    assert np.allclose(p[n:n + count] - p[src], water.density * g * depth, rtol=0.02)

@@ -6,9 +6,11 @@ mirror image x_g = x_i - 2 ((x_i - x_S) . n) n with
 
 * velocity: free-slip mirror ``u_g = u_i + 2 ((u_S - u_i) . n) n`` (eq. 49 as printed) or
   no-slip ``u_g = 2 u_S - u_i`` (per wall, ``Wall.no_slip``);
-* density: eq. 50, ``rho_g = rho_i exp(-(f - a_S) . n (x_g - x_i) . n / c0^2)`` with the
-  body force f and wall acceleration a_S = 0 (walls move at constant velocity), and the
-  pressure from the EOS; under a stress-pressure scheme (Riemann-sigma) ``p_g = p_i``;
+* density: eq. 50 with the hydrostatic sign, ``rho_g = rho_i exp(+(f - a_S) . n (x_g - x_i) . n / c0^2)``,
+  with the body force f and wall acceleration a_S = 0 (walls move at constant velocity), and
+  the pressure from the EOS. The paper prints a minus sign, which makes a ghost below a bottom
+  wall lighter than its source; hydrostatics, c0^2 d rho = rho (f - a_S) . dx, makes it heavier
+  (SPEC 5 asks for the hydrostatic-consistent density; tested in tests/test_ghosts.py); under a stress-pressure scheme (Riemann-sigma) ``p_g = p_i``;
 * deviatoric stress ``S_g = S_i`` (eq. 51), hence ``sigma_g = sigma_i`` (eq. 52).
 
 After the renormalisation pass the ghosts also receive the mirrored gradients of their
@@ -77,8 +79,8 @@ def fill_kernel(stress_pressure: bool):
         else:
             v[k] = v[i] + 2.0 * wp.dot(uS - v[i], n) * n
         m = materials[material[i]]
-        # eq. 50, (x_g - x_i) . n = -2 dist, wall acceleration zero
-        rg = rho[i] * wp.exp(2.0 * dist * wp.dot(body_force, n) / (m.c0 * m.c0))
+        # eq. 50 with the hydrostatic sign, (x_g - x_i) . n = -2 dist, wall acceleration zero
+        rg = rho[i] * wp.exp(-2.0 * dist * wp.dot(body_force, n) / (m.c0 * m.c0))
         rho[k] = rg
         if wp.static(stress_pressure) and m.fluid == 0:
             p[k] = p[i]
