@@ -44,19 +44,21 @@ def test_delta_beam_oscillates_near_thin_plate_period(tmp_path, device):
     assert np.all(np.isfinite(ke)) and ke.max() < 1.05 * ke[0]  # no energy growth beyond the initial KE
 
 
-def test_consistent_quadratic_delta_beam_is_four_times_closer(tmp_path, device):
-    """delta-SPH with the quadratic gradient fit and the energy-consistent momentum sum
-    (docs/PHYSICS.md). Measured at H/dx = 6 (CPU): +6.6 %, 0.98 per period, against +26 % for
-    the paper's sums; the 10 % bound fails for the paper's sums and for the consistent sum
-    with the linear fit (+19 %)."""
-    case, res, out = _run(tmp_path, device, **{"solver.gradient": "quadratic", "solver.momentum": "consistent",
-                                               "solver.cfl": 0.2})
+@pytest.mark.parametrize("scheme,muscl", [("delta", "none"), ("riemann_p", "pu")])
+def test_consistent_quadratic_beam_within_three_percent(tmp_path, device, scheme, muscl):
+    """The quadratic gradient fit with the energy-consistent sums and the ghost clamp
+    (docs/PHYSICS.md). Measured at H/dx = 6 (CPU): delta +1.89 %, riemann_p+pu +1.10 %, against
+    +21 % for the paper's sums with the same clamp and +6.6 % with the particle clamp; the 3 %
+    bound fails for either."""
+    case, res, out = _run(tmp_path, device, **{"solver.scheme": scheme, "solver.muscl": muscl,
+                                               "solver.gradient": "quadratic", "solver.momentum": "consistent",
+                                               "solver.cfl": 0.2, "geometry.clamp": "ghosts", "time.end": 0.0095})
     assert res.status == "ok"
     m = report(out)
-    assert m["scheme"] == "delta[quadratic,consistent]"
+    assert m["scheme"].endswith("[quadratic,consistent]")
     assert m["crossings"] >= 2
-    assert 0.0 < m["period_error"] < 0.10
-    assert m["amplitude_ratio_per_period"] > 0.95
+    assert abs(m["period_error"]) < 0.03
+    assert 0.9 < m["moment_peak_ratio_first_half_period"] < 1.1
 
 
 def test_metrics_on_exact_theory_signal():

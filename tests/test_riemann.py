@@ -91,7 +91,7 @@ def test_two_bars_meeting_compress(device):
 
 
 ALL = [(s, m, "linear", mom) for s, ms in MUSCL_OPTIONS.items() for m in ms for mom in MOMENTUM_OPTIONS]
-ALL += [(s, "none", "quadratic", mom) for s in QUADRATIC_SCHEMES for mom in MOMENTUM_OPTIONS]
+ALL += [(s, m, "quadratic", mom) for s in QUADRATIC_SCHEMES for m in MUSCL_OPTIONS[s] for mom in MOMENTUM_OPTIONS]
 
 
 @pytest.mark.parametrize("scheme,muscl,gradient,momentum", ALL)

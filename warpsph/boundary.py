@@ -114,8 +114,10 @@ def mirror_gradients(count: wp.array(dtype=wp.int32), source: wp.array(dtype=wp.
     f.grad_p[k] = R * f.grad_p[i]
     if wall_no_slip[wall_of[g]] == 1:
         f.grad_v[k] = -(f.grad_v[i] * R)
+        f.grad_v_slope[k] = -(f.grad_v_slope[i] * R)
     else:
         f.grad_v[k] = R * f.grad_v[i] * R
+        f.grad_v_slope[k] = R * f.grad_v_slope[i] * R
     f.grad_sigma[k] = f.grad_sigma[i] * R
 
 

@@ -27,6 +27,7 @@ class Fields:
     grad_rho: wp.array(dtype=wp.vec2)  #: renormalised grad rho [kg/m^4]
     grad_p: wp.array(dtype=wp.vec2)  #: renormalised grad p [Pa/m]
     grad_v: wp.array(dtype=wp.mat22)  #: renormalised grad U, eq. 30 [1/s]
+    grad_v_slope: wp.array(dtype=wp.mat22)  #: grad U of the linear fit for MUSCL slopes (grad_v itself unless quadratic)
     grad_sigma: wp.array(dtype=mat42)  #: rows: grad of sigma_xx, yy, xy, zz [Pa/m]
 
 
@@ -52,5 +53,5 @@ def make_fields(state, model, scratch) -> Fields:
     f.x, f.v, f.rho, f.p, f.S = state.x, state.v, state.rho, state.p, state.S
     f.mass, f.material, f.materials = model.mass, model.material, model.materials
     f.L, f.K, f.grad_rho, f.grad_p = scratch.L, scratch.K, scratch.grad_rho, scratch.grad_p
-    f.grad_v, f.grad_sigma = scratch.grad_v, scratch.grad_sigma
+    f.grad_v, f.grad_v_slope, f.grad_sigma = scratch.grad_v, scratch.grad_v_slope, scratch.grad_sigma
     return f

@@ -5,8 +5,7 @@ One skeleton for every scheme: the per-pair physics is the scheme's flux ``@wp.f
 stress rates follow from grad U: eq. 30 (computed in the renormalisation pass) for plain,
 delta and Riemann-p, or eq. 45 for Riemann-sigma. Eq. 45, sum_j 2 (U*_ij - U_i) (x) L_i grad
 W_ij V_j, is evaluated as the renormalised grad U plus sum_j 2 (U*_ij - (U_i + U_j)/2) (x)
-g_ij V_j: the same sum (the mean part is the renormalised gradient), written so that it
-holds for the quadratic gradient fit too. Under the consistent momentum option the
+L_i grad W_ij V_j: the same sum (the mean part is the renormalised gradient). Under the consistent momentum option the
 continuity's central part is -rho_i tr(grad U_i), from the same gradient as the strain.
 """
 
@@ -18,7 +17,6 @@ import warp as wp
 
 from .fields import Fields, PairParams
 from .model import FREE
-from .renormalisation import gradient_weight, quadratic_terms
 from .smoothing import smoothing_funcs
 from .stress import deviatoric_rate, volumetric_rate
 
@@ -45,7 +43,6 @@ def rates_kernel(scheme, dim: int = 2):
         i = wp.tid()
         xi = f.x[i]
         Li = f.L[i]
-        Ki = f.K[i]
         acc_rho = float(0.0)
         acc = wp.vec2()
         gv = f.grad_v[i]
@@ -60,8 +57,7 @@ def rates_kernel(scheme, dim: int = 2):
                 acc += fl.acc
                 if wp.static(faces):
                     if f.material[j] == f.material[i]:  # own body only (see renormalisation.py)
-                        g_ij = gradient_weight(Li, Ki, gW, (wp.length(gW) / r) * quadratic_terms(x_ji, prm.h))
-                        gv += wp.outer(2.0 * fl.face_dv, g_ij) * Vj
+                        gv += wp.outer(2.0 * fl.face_dv, Li * gW) * Vj
         if wp.static(consistent):
             acc_rho -= f.rho[i] * wp.trace(f.grad_v[i])
         m = f.materials[f.material[i]]

@@ -150,6 +150,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
             K = B * wp.inverse(Q + reg * wp.identity(n=3, dtype=float))
             Li = guarded_inverse(M - K * wp.transpose(B), EIG_FLOOR_QUADRATIC)
             f.K[i] = K
+            f.grad_v_slope[i] = gv * L_lin
             gv -= gv2 * wp.transpose(K)
         f.L[i] = Li
         f.grad_v[i] = gv * Li

@@ -34,7 +34,7 @@ MUSCL_OPTIONS = {
 }
 GRADIENT_OPTIONS = ("linear", "quadratic")
 MOMENTUM_OPTIONS = ("paper", "consistent")
-QUADRATIC_SCHEMES = ("plain", "delta")
+QUADRATIC_SCHEMES = ("plain", "delta", "riemann_p")
 QUADRATIC_MAX_CFL = 0.2  #: measured stability limit of the quadratic fit with the midpoint stepper
 
 
@@ -117,8 +117,8 @@ def _riemann_p_flux(muscl: str, consistent: bool):
         if wp.static(pu):
             pL = muscl_scalar(f.p[i], f.grad_p[i], d, f.p[j])
             pR = muscl_scalar(f.p[j], f.grad_p[j], -d, f.p[i])
-            vL = muscl_vec2(f.v[i], f.grad_v[i], d, f.v[j])
-            vR = muscl_vec2(f.v[j], f.grad_v[j], -d, f.v[i])
+            vL = muscl_vec2(f.v[i], f.grad_v_slope[i], d, f.v[j])
+            vR = muscl_vec2(f.v[j], f.grad_v_slope[j], -d, f.v[i])
             rhoL = eos_density(pL, mi)
             rhoR = eos_density(pR, mj)
         star = solve_pressure(wp.dot(vL, e), pL, rhoL * mi.c0, wp.dot(vR, e), pR, rhoR * mj.c0)
@@ -159,8 +159,8 @@ def _riemann_sigma_flux(muscl: str, consistent: bool):
         rhoL = f.rho[i]
         rhoR = f.rho[j]
         if wp.static(test1 or test2):
-            vL = muscl_vec2(f.v[i], f.grad_v[i], d, f.v[j])
-            vR = muscl_vec2(f.v[j], f.grad_v[j], -d, f.v[i])
+            vL = muscl_vec2(f.v[i], f.grad_v_slope[i], d, f.v[j])
+            vR = muscl_vec2(f.v[j], f.grad_v_slope[j], -d, f.v[i])
         if wp.static(test1):
             rhoL = muscl_scalar(f.rho[i], f.grad_rho[i], d, f.rho[j])
             rhoR = muscl_scalar(f.rho[j], f.grad_rho[j], -d, f.rho[i])

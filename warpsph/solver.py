@@ -25,12 +25,14 @@ from .schemes import Scheme
 class Scratch:
     """Per-particle work arrays shared by the evaluations (renormalisation outputs)."""
 
-    def __init__(self, n, device):
+    def __init__(self, n, device, separate_slopes: bool = False):
         self.L = wp.zeros(n, dtype=wp.mat22, device=device)
         self.K = wp.zeros(n, dtype=mat23, device=device)
         self.grad_rho = wp.zeros(n, dtype=wp.vec2, device=device)
         self.grad_p = wp.zeros(n, dtype=wp.vec2, device=device)
         self.grad_v = wp.zeros(n, dtype=wp.mat22, device=device)
+        #: MUSCL slopes of U from the linear fit; the same array as grad_v unless the quadratic fit is used
+        self.grad_v_slope = wp.zeros(n, dtype=wp.mat22, device=device) if separate_slopes else self.grad_v
         self.grad_sigma = wp.zeros(n, dtype=mat42, device=device)
 
 
@@ -55,7 +57,7 @@ class Solver:
         lo, hi = (x0.min(axis=0), x0.max(axis=0)) if bounds is None else bounds
         self.neighbours = Neighbours(model.n_total, model.h, lo, hi, d)
         self.ghosts = Ghosts(model, self.neighbours.radius, self.neighbours.park)
-        self.scratch = Scratch(model.n_total, d)
+        self.scratch = Scratch(model.n_total, d, scheme.gradient == "quadratic")
         self.rates = Rates(model.n_total, d)
         self.mid = State(model.n_total, d)
         self.dt = wp.zeros(1, dtype=float, device=d)
