@@ -3,6 +3,7 @@
 error of the bending period from the clamp's.
 
     python tools/freefree_beam.py --resolution 10 --h-over-dx 1.5 --scheme delta [--device cpu]
+        [--gradient quadratic --momentum consistent --cfl 0.2]
 
 Reference: Euler-Bernoulli free-free first mode, kL = 4.730, omega = k^2 sqrt(E' I / (rho H)),
 plane strain E' = E / (1 - nu^2); steel beam L = 0.5 m, H = 0.04 m as in cases/beam.toml.
@@ -28,12 +29,8 @@ def main():
     p.add_argument("--gradient", default="linear", help="linear | quadratic")
     p.add_argument("--momentum", default="paper", help="paper | consistent")
     p.add_argument("--device", default="cpu")
-    p.add_argument("--floor", type=float, default=None)
     p.add_argument("--cfl", type=float, default=0.3)
     a = p.parse_args()
-    if a.floor is not None:
-        import warpsph.renormalisation as R
-        R.EIG_FLOOR_QUADRATIC = a.floor
     wp.config.quiet = True
     steel = Material("steel", 7800.0, 200e9, 0.3)
     L, H = 0.5, 0.04

@@ -62,19 +62,30 @@ class Scheme:
         return base + (f"[{','.join(extras)}]" if extras else "")
 
 
-@wp.func
-def pair_weights(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, f: Fields, prm: PairParams) -> wp.mat22:
-    """Rows: g_ij and g_ji, the pair weights of i's and j's renormalised gradients.
+@functools.cache
+def _pair_weights(quadratic: bool):
+    """``weights(i, j, x_ji, r, gW, f, prm)`` -> rows g_ij and g_ji, the pair weights of i's and
+    j's renormalised gradients (the quadratic fit's K terms only when it is selected).
 
     Gradients are taken over a particle's own material (renormalisation.py), so the consistent
     sums apply to pairs of one material; the fluxes keep the paper's sums for mixed pairs."""
-    wq = (wp.length(gW) / r) * quadratic_terms(x_ji, prm.h)
-    g_ij = gradient_weight(f.L[i], f.K[i], gW, wq)
-    g_ji = gradient_weight(f.L[j], f.K[j], -gW, wq)
-    return wp.mat22(g_ij[0], g_ij[1], g_ji[0], g_ji[1])
+
+    @wp.func
+    def weights(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, f: Fields, prm: PairParams) -> wp.mat22:
+        g_ij = f.L[i] * gW
+        g_ji = -(f.L[j] * gW)
+        if wp.static(quadratic):
+            wq = (wp.length(gW) / r) * quadratic_terms(x_ji, prm.h)
+            g_ij = gradient_weight(f.L[i], f.K[i], gW, wq)
+            g_ji = gradient_weight(f.L[j], f.K[j], -gW, wq)
+        return wp.mat22(g_ij[0], g_ij[1], g_ji[0], g_ji[1])
+
+    return weights
 
 
-def _central_flux(diffusive: bool, consistent: bool):
+def _central_flux(diffusive: bool, consistent: bool, quadratic: bool):
+    pair_weights = _pair_weights(quadratic)
+
     @wp.func
     def flux(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, f: Fields, prm: PairParams) -> PairFlux:
         m = f.materials[f.material[i]]
@@ -85,7 +96,7 @@ def _central_flux(diffusive: bool, consistent: bool):
         sig_j = cauchy(f.p[j], f.S[j])
         out = PairFlux()
         if wp.static(consistent) and f.material[j] == f.material[i]:
-            g = pair_weights(i, j, x_ji, r, gW, f, prm)
+            g = wp.static(pair_weights)(i, j, x_ji, r, gW, f, prm)
             out.acc = consistent_stress_force(sig_i, g[0], sig_j, g[1], rho_i, Vj)
         else:
             out.drho = central_density_rate(rho_i, v_i, v_j, gW, Vj)
@@ -99,7 +110,9 @@ def _central_flux(diffusive: bool, consistent: bool):
     return flux
 
 
-def _riemann_p_flux(muscl: str, consistent: bool):
+def _riemann_p_flux(muscl: str, consistent: bool, quadratic: bool):
+    pair_weights = _pair_weights(quadratic)
+
     pu = muscl == "pu"
 
     @wp.func
@@ -126,7 +139,7 @@ def _riemann_p_flux(muscl: str, consistent: bool):
         out = PairFlux()
         out.face_dv = (star[0] - wp.dot(vbar, e)) * e
         if wp.static(consistent) and f.material[j] == f.material[i]:
-            g = pair_weights(i, j, x_ji, r, gW, f, prm)
+            g = wp.static(pair_weights)(i, j, x_ji, r, gW, f, prm)
             out.acc = consistent_stress_force(cauchy(f.p[i], f.S[i]), g[0], cauchy(f.p[j], f.S[j]), g[1], f.rho[i], Vj)
             out.acc += interface_pressure_force(star[1] - 0.5 * (f.p[i] + f.p[j]), f.rho[i], gW, Vj)
             out.drho = interface_density_rate(f.rho[i], vbar, star[0] * e, gW, Vj)
@@ -140,7 +153,9 @@ def _riemann_p_flux(muscl: str, consistent: bool):
     return flux
 
 
-def _riemann_sigma_flux(muscl: str, consistent: bool):
+def _riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool):
+    pair_weights = _pair_weights(quadratic)
+
     test1 = muscl == "test1"
     test2 = muscl == "test2"
     diag = wp.vec4(1.0, 1.0, 0.0, 1.0)
@@ -182,7 +197,7 @@ def _riemann_sigma_flux(muscl: str, consistent: bool):
         if wp.static(consistent) and f.material[j] == f.material[i]:
             sig_i = cauchy(f.p[i], f.S[i])
             sig_j = cauchy(f.p[j], f.S[j])
-            g = pair_weights(i, j, x_ji, r, gW, f, prm)
+            g = wp.static(pair_weights)(i, j, x_ji, r, gW, f, prm)
             out.acc = consistent_stress_force(sig_i, g[0], sig_j, g[1], f.rho[i], Vj)
             out.acc += interface_traction_force(traction - 0.5 * ((sig_i + sig_j) * e), f.rho[i], wp.dot(gW, e), Vj)
             out.drho = interface_density_rate(f.rho[i], vbar, star[0] * e, gW, Vj)
@@ -214,12 +229,12 @@ def get_scheme(name: str, muscl: str = "none", gradient: str = "linear", momentu
     if gradient == "quadratic" and name not in QUADRATIC_SCHEMES:
         raise ValueError(f"gradient 'quadratic' is available for {' and '.join(QUADRATIC_SCHEMES)} only: with the "
                          f"Riemann schemes it was measured unstable (docs/PHYSICS.md)")
-    c = momentum == "consistent"
+    c, q = momentum == "consistent", gradient == "quadratic"
     if name in ("plain", "delta"):
-        return Scheme(name, muscl, _central_flux(name == "delta", c), name == "delta", False, False, False, False,
+        return Scheme(name, muscl, _central_flux(name == "delta", c, q), name == "delta", False, False, False, False,
                       gradient, momentum)
     if name == "riemann_p":
-        return Scheme(name, muscl, _riemann_p_flux(muscl, c), False, muscl == "pu", False, False, False,
+        return Scheme(name, muscl, _riemann_p_flux(muscl, c, q), False, muscl == "pu", False, False, False,
                       gradient, momentum)
-    return Scheme(name, muscl, _riemann_sigma_flux(muscl, c), muscl == "test1", False, muscl != "none", True, True,
+    return Scheme(name, muscl, _riemann_sigma_flux(muscl, c, q), muscl == "test1", False, muscl != "none", True, True,
                   gradient, momentum)
