@@ -5,8 +5,9 @@ One skeleton for every scheme: the per-pair physics is the scheme's flux ``@wp.f
 stress rates follow from grad U: eq. 30 (computed in the renormalisation pass) for plain,
 delta and Riemann-p, or eq. 45 for Riemann-sigma. Eq. 45, sum_j 2 (U*_ij - U_i) (x) L_i grad
 W_ij V_j, is evaluated as the renormalised grad U plus sum_j 2 (U*_ij - (U_i + U_j)/2) (x)
-L_i grad W_ij V_j: the same sum (the mean part is the renormalised gradient). Under the consistent momentum option the
-continuity's central part is -rho_i tr(grad U_i), from the same gradient as the strain.
+L_i grad W_ij V_j: the same sum (the mean part is the renormalised gradient). Under the
+consistent momentum option the continuity's central part is -rho_i tr(grad U_i), from the
+same gradient as the strain.
 """
 
 from __future__ import annotations
