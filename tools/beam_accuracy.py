@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 import warpsph
+from benchlib import parse_variant
 from warpsph.report import report
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_SCHEMES
 
@@ -32,10 +33,8 @@ def all_variants():
 
 
 def overrides(variant: str, resolution: int, end: float, clamp: str) -> dict:
-    base, _, opts = variant.partition(":")
-    scheme, _, muscl = base.partition("+")
-    gradient, momentum = opts.split(",") if opts else ("linear", "paper")
-    o = {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl or "none",
+    scheme, muscl, gradient, momentum = parse_variant(variant)
+    o = {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl,
          "solver.gradient": gradient, "solver.momentum": momentum, "time.end": end, "time.snapshot_interval": 0.0,
          "time.progress_interval": 60.0, "geometry.clamp": clamp}
     if gradient == "quadratic":
