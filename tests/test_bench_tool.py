@@ -40,9 +40,10 @@ def test_rows_on_cpu(bench, tmp_path):
 
 
 def test_floor_counts(bench):
-    """The delta step's floor: 2 x (lift 20 + grid 40 + renorm 68 + rates 108) + advances 132 + 140 bytes."""
-    delta = bench.step_passes(get_scheme("delta"), 0.0)
-    assert delta == {"lift": 40, "grid": 80, "renorm": 136, "rates": 216, "advance": 272}
-    richer = bench.step_passes(get_scheme("riemann_sigma", "test1"), 0.0)
+    """The delta step's floor with 30 listed neighbours: 2 x (check 16 + renorm 68 + 120 + rates 108 + 120)
+    + advances 132 + 140 bytes (the list: 4 B per entry, streamed by both pair loops)."""
+    delta = bench.step_passes(get_scheme("delta"), 30.0)
+    assert delta == {"check": 32, "renorm": 376, "rates": 456, "advance": 272}
+    richer = bench.step_passes(get_scheme("riemann_sigma", "test1"), 30.0)
     assert sum(richer.values()) > sum(delta.values())
     assert bench.baseline_bytes(0.0) == 40 + 4 + 12 + 4 + 4

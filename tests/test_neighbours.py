@@ -1,6 +1,11 @@
 import numpy as np
+import pytest
 
+from helpers import block_model, lattice
+from warpsph.model import Wall
 from warpsph.neighbours import neighbour_lists
+from warpsph.schemes import get_scheme
+from warpsph.solver import Solver
 
 
 def test_hash_grid_matches_brute_force(device):
@@ -16,3 +21,68 @@ def test_hash_grid_matches_brute_force(device):
         # float32 vs float64 distance: ignore pairs within 1e-6 of the radius
         border = set(np.flatnonzero(np.abs(d[i] - radius) < 1e-6).tolist())
         assert found[i] - border == ref - border, f"particle {i}"
+
+
+def _rates(solver, state):
+    solver.evaluate(state)
+    r = solver.rates
+    n = solver.model.n_real
+    return [a.numpy()[:n] for a in (r.drho, r.dv, r.dS, r.dp)]
+
+
+@pytest.mark.parametrize("scheme", [("delta", "none"), ("riemann_sigma", "test1")])
+def test_list_with_skin_gives_the_rates_of_a_fresh_list(device, scheme):
+    """A list built at the reference lattice serves a slightly deformed state, and is rebuilt
+    for a strongly deformed one; either way the rates equal those of a list built at the
+    current positions (skin 0), against a ghost wall (free-slip, y = 0) too."""
+    dx = 0.01
+    x = lattice(14, 10, dx)
+    walls = [Wall(point=(0.0, 0.0), normal=(0.0, 1.0), no_slip=False)]
+    model = block_model(x, dx, device, walls=walls, ghost_capacity=14 * 4)
+    rng = np.random.default_rng(11)
+    v = rng.normal(0.0, 0.1, x.shape)
+    reused = Solver(model, get_scheme(*scheme))
+    reused.evaluate(model.state(v=v))  # builds the list at the lattice
+    assert reused.neighbours.rebuilds() == 1
+    centre = x.mean(axis=0)
+    # scale 0.995: every particle moves < skin/2 (0.1125 dx); pairs at exactly 3 dx come within 2h
+    # scale 0.80: pairs at sqrt(13) dx, beyond the list radius 2h + skin, come within 2h
+    for scale, builds in ((0.995, 1), (0.80, 2)):
+        y = centre + scale * (x - centre) + np.array([0.0, 0.05 * dx])
+        state = model.state(v=v)
+        state.x.assign(np.concatenate([y, np.zeros((model.n_total - len(y), 2))]).astype(np.float32))
+        got = _rates(reused, state)
+        assert reused.neighbours.rebuilds() == builds
+        fresh = Solver(model, get_scheme(*scheme), skin=0.0)
+        ref = _rates(fresh, state)
+        for a, b in zip(got, ref):
+            assert np.allclose(a, b, rtol=1e-6, atol=1e-6 * np.abs(b).max()), f"scale {scale}"
+
+
+def test_list_overflow_is_reported(device):
+    dx = 0.01
+    x = lattice(10, 10, dx)
+    model = block_model(x, dx, device)
+    solver = Solver(model, get_scheme("delta"))
+    state = model.state()
+    assert solver.neighbours.overflow() == 0
+    y = x.mean(axis=0) + 0.3 * (x - x.mean(axis=0))  # ten times the density: more neighbours than the capacity
+    state.x.assign(np.concatenate([y, np.zeros((model.n_total - len(y), 2))]).astype(np.float32))
+    solver.evaluate(state)
+    assert solver.neighbours.overflow() > 0
+
+
+@pytest.mark.parametrize("scheme", [("delta", "none", "quadratic", "consistent"), ("riemann_sigma", "test1"),
+                                    ("riemann_p", "pu")])
+def test_cooperative_pair_loops_give_the_serial_rates(device, scheme):
+    """Several threads per particle (tile reduction of their partial sums) = one thread per particle,
+    to round-off (on the CPU a block is one thread, so there the two are the same loop)."""
+    dx = 0.01
+    x = lattice(12, 8, dx) + np.random.default_rng(5).uniform(-0.1, 0.1, (96, 2)) * dx
+    model = block_model(x, dx, device)
+    v = np.random.default_rng(6).normal(0.0, 0.1, x.shape)
+    state = model.state(v=v)
+    ref = _rates(Solver(model, get_scheme(*scheme)), state)
+    got = _rates(Solver(model, get_scheme(*scheme), lanes=32), state)
+    for a, b in zip(got, ref):
+        assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max())

@@ -28,22 +28,23 @@ Bytes-moved floor (per particle, float32; an honest lower bound: each array read
 pass that needs it and written once, neighbour data assumed served from cache, nothing
 counted for atomics, sort passes beyond one, or ghosts, which these cases do not have):
 
-    lift    read x (8)                                   write points (12)
-    grid    read points (12), (cell, id) once to sort (8), sorted cells (4)
-            write (cell, id) (8), sorted (cell, id) (8), cell table memset 8 B per cell
-    renorm  read grid ids (4), cell table (8 B per cell), x (8), mass (4), rho (4), v (8),
+    check   read x (8), x_ref (8)   (the skin test of the neighbour list)
+    renorm  read the list count (4) and entries (4 per listed point), x (8), mass (4), rho (4), v (8),
             p (4) if grad p or grad sigma, S (16) if grad sigma
             write L (16), grad_v (16), K (24) if quadratic, grad_rho (8), grad_p (8),
             grad_sigma (32) where the scheme needs them
-    rates   read grid ids, cell table, x, mass, rho, v, p, S, material (4), kind (4),
+    rates   read the list, x, mass, rho, v, p, S, material (4), kind (4),
             grad_v (16), the scheme's grad_rho / grad_p / grad_sigma, L (16) for eq. 45 or
             the consistent momentum, K (24) with those under the quadratic fit
             write drho (4), dv (8), dS (16), dp (4) if the pressure is integrated
     advance read x0, u, v, e, S, rates, kind, material (+ p, dp if integrated; + the
             midpoint v in the second half) ; write x, u, v, rho, e, p, S (52)
 
-One step = 2 x (lift + grid + renorm + rates) + 2 advances; the baseline = grid + density
-(read ids, cell table, points, mass; write rho). Floor time = bytes / bandwidth: nominal
+One step = 2 x (check + renorm + rates) + 2 advances. The list rebuild (lift, hash grid, list
+fill) is not counted: with the default skin these cases never rebuild while timed (each row
+reports its rebuilds; ``--skin 0`` rebuilds before every evaluation). The baseline = grid
+build (read points, (cell, id) once to sort, sorted cells; write (cell, id), sorted (cell, id),
+cell table memset 8 B per cell) + density (read ids, cell table, points, mass; write rho). Floor time = bytes / bandwidth: nominal
 H100 SXM 3.35 TB/s, H100 PCIe 2.0, H100 NVL 3.9, H200 4.8 TB/s from the device name,
 else a measured device copy; ``--bandwidth`` overrides. The next optimisations and their
 predicted gains against this floor: docs/PERFORMANCE.md.
@@ -61,7 +62,7 @@ import numpy as np
 import warp as wp
 
 from warpsph.model import FREE, Material, Model, State
-from warpsph.neighbours import Neighbours
+from warpsph.neighbours import SKIN, Neighbours, lift_points
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL
 from warpsph.smoothing import smoothing_funcs
 from warpsph.solver import Solver
@@ -111,10 +112,10 @@ def block_model(n, device):
                  dx=BLOCK_DX, h=H_OVER_DX * BLOCK_DX, device=device)
 
 
-def block_solver(model, label):
+def block_solver(model, label, skin=SKIN, lanes=1):
     """(solver, a, b) on ``model`` with variant ``label``, dt at the CFL limit, compiled and captured."""
     cfl = QUADRATIC_MAX_CFL if parse_variant(label)[2] == "quadratic" else 0.3
-    solver = Solver(model, variant_scheme(label), cfl=cfl)
+    solver = Solver(model, variant_scheme(label), cfl=cfl, skin=skin, lanes=lanes)
     x = model.x0.numpy().astype(np.float64)
     a = model.state(v=block_velocity(x, 0.1))
     b = State(model.n_total, model.device)
@@ -152,8 +153,8 @@ def baseline(model, reps, target_s):
     """(neighbours, reps, wall [s], rho finite) of hash-grid build + density sum at the model's x0."""
     d, n = model.device, model.n_real
     x = model.x0.numpy()
-    nb = Neighbours(n, model.h, x.min(axis=0), x.max(axis=0), d)
-    nb.build(model.x0)
+    nb = Neighbours(n, n, model.h, x.min(axis=0), x.max(axis=0), d, skin=0.0)
+    wp.launch(lift_points, dim=n, inputs=[model.x0, nb.points], device=d)
     rho = wp.zeros(n, dtype=float, device=d)
 
     def once():
@@ -183,21 +184,23 @@ def grid_bytes(cells: float) -> float:
     return _bytes("points", "cell", "id") + 2 * SIZE["pair"] + SIZE["cell"] + 8.0 * cells
 
 
-def evaluation_bytes(scheme, cells: float) -> dict:
-    """Bytes per particle of each pass of one evaluation of the rates (see the module docstring)."""
+def evaluation_bytes(scheme, listed: float) -> dict:
+    """Bytes per particle of each pass of one evaluation of the rates (see the module docstring).
+
+    ``listed``: mean neighbour-list length; each pair loop streams the count and the list. The
+    list rebuild (lift, grid, list) is not counted: in these cases it runs once."""
     quad = scheme.gradient == "quadratic"
     need_p = scheme.need_grad_p or scheme.need_grad_sigma
     grads = [g for g, on in (("grad_rho", scheme.need_grad_rho), ("grad_p", scheme.need_grad_p),
                              ("grad_sigma", scheme.need_grad_sigma)) if on]
     uses_L = scheme.grad_v_from_faces or scheme.consistent
-    query = SIZE["id"] + 8.0 * cells
+    query = SIZE["id"] * (1.0 + listed)
     renorm_r = _bytes("x", "mass", "rho", "v") + need_p * SIZE["p"] + scheme.need_grad_sigma * SIZE["S"]
     renorm_w = _bytes("L", "grad_v", *grads) + quad * SIZE["K"]
     rates_r = (_bytes("x", "mass", "rho", "v", "p", "S", "material", "kind", "grad_v", *grads)
                + uses_L * (SIZE["L"] + quad * SIZE["K"]))
     rates_w = _bytes("drho", "dv", "dS") + scheme.stress_pressure * SIZE["dp"]
-    return {"lift": _bytes("x", "points"), "grid": grid_bytes(cells), "renorm": query + renorm_r + renorm_w,
-            "rates": query + rates_r + rates_w}
+    return {"check": 2 * SIZE["x"], "renorm": query + renorm_r + renorm_w, "rates": query + rates_r + rates_w}
 
 
 def advance_bytes(scheme, second: bool) -> int:
@@ -207,9 +210,9 @@ def advance_bytes(scheme, second: bool) -> int:
     return r + _bytes("x", "u", "v", "rho", "e", "p", "S")
 
 
-def step_passes(scheme, cells: float) -> dict:
+def step_passes(scheme, listed: float) -> dict:
     """Floor bytes per particle-step by pass: two evaluations and the two integration launches."""
-    out = {k: 2.0 * b for k, b in evaluation_bytes(scheme, cells).items()}
+    out = {k: 2.0 * b for k, b in evaluation_bytes(scheme, listed).items()}
     out["advance"] = advance_bytes(scheme, False) + advance_bytes(scheme, True)
     return out
 
@@ -251,12 +254,15 @@ def baseline_row(case, model, args, bw, **extra):
 
 
 def solver_row(case, label, solver, a, b, args, bw, base_ns, **extra):
-    n = solver.model.n_real
+    n, nb = solver.model.n_real, solver.neighbours
+    builds = nb.rebuilds()
     steps, wall = measure(lambda k: solver.advance(a, b, k), solver.model.device, args.steps, args.target_s)
     finite = bool(np.isfinite(a.v.numpy()).all() and np.isfinite(a.S.numpy()).all())
-    passes = step_passes(solver.scheme, cells_per_particle(solver.neighbours, n))
+    listed = float(nb.count.numpy().mean())
+    passes = step_passes(solver.scheme, listed)
     return row(case, label, n, steps, wall, sum(passes.values()), bw, base_ns, finite=finite,
-               graph=bool(solver.use_graph), floor_bytes_by_pass=passes, **extra)
+               graph=bool(solver.use_graph), floor_bytes_by_pass=passes, listed_per_particle=listed,
+               rebuilds=nb.rebuilds() - builds, skin_h=nb.skin / solver.model.h, lanes=solver.lanes, **extra)
 
 
 HEADER = (f"{'case':5s} {'variant':34s} {'N':>8s} {'steps':>7s} {'wall s':>7s} {'ns/p-step':>10s} {'steps/s':>9s} "
@@ -264,7 +270,8 @@ HEADER = (f"{'case':5s} {'variant':34s} {'N':>8s} {'steps':>7s} {'wall s':>7s} {
 
 
 def format_row(r) -> str:
-    name = r["variant"] + ("" if r.get("resolution") is None else f" H/dx={r['resolution']}")
+    name = (r["variant"] + ("" if r.get("resolution") is None else f" H/dx={r['resolution']}")
+            + ("" if r.get("lanes", 1) == 1 else f" x{r['lanes']}"))
     return (f"{r['case']:5s} {name:34s} {r['n_particles']:8d} {r['steps']:7d} {r['wall_s']:7.3f} "
             f"{r['ns_per_particle_step']:10.3f} {r['steps_per_s']:9.0f} {r['ratio_to_baseline']:7.2f} "
             f"{r['floor_ns_per_particle_step']:9.4f} {r['time_over_floor']:8.1f}"
@@ -296,6 +303,10 @@ def parse_args(argv):
     p.add_argument("--target-s", type=float, default=1.0, help="duration of each timing [s] when probing")
     p.add_argument("--bandwidth", type=float, help="memory bandwidth [B/s] for the floor")
     p.add_argument("--budget-s", type=float, default=420.0, help="start no new point after this many seconds")
+    p.add_argument("--skin", type=float, default=SKIN, help=f"neighbour-list skin [h] (default {SKIN}; 0: rebuild "
+                   "before every evaluation)")
+    p.add_argument("--lanes", type=int, nargs="+", default=[1], help="threads per particle in the pair loops; "
+                   "one row per value (default 1)")
     p.add_argument("--json")
     args = p.parse_args(argv)
     if args.steps is not None and (args.steps < 2 or args.steps % 2):
@@ -309,21 +320,24 @@ def run_points(args, dev, bw, emit, out_of_time):
     for res in args.beam:
         model = None
         for label in labels:
-            if out_of_time(f"beam {label} H/dx={res}"):
-                continue
-            solver, a, b = beam_solver(res, label, dev, True)
-            if model is None:
-                model = solver.model
-                base = emit(baseline_row("beam", model, args, bw, resolution=res))
-            emit(solver_row("beam", label, solver, a, b, args, bw, base["ns_per_particle_step"], resolution=res))
+            for lanes in args.lanes:
+                if out_of_time(f"beam {label} H/dx={res} lanes={lanes}"):
+                    continue
+                solver, a, b = beam_solver(res, label, dev, True, args.skin, lanes)
+                if model is None:
+                    model = solver.model
+                    base = emit(baseline_row("beam", model, args, bw, resolution=res))
+                emit(solver_row("beam", label, solver, a, b, args, bw, base["ns_per_particle_step"], resolution=res))
     for n, variants in points.items():
         if out_of_time(f"block baseline N={n}"):
             continue
         model = block_model(n, dev)
         base = emit(baseline_row("block", model, args, bw))
         for label in variants:
-            if not out_of_time(f"block {label} N={n}"):
-                emit(solver_row("block", label, *block_solver(model, label), args, bw, base["ns_per_particle_step"]))
+            for lanes in args.lanes:
+                if not out_of_time(f"block {label} N={n} lanes={lanes}"):
+                    emit(solver_row("block", label, *block_solver(model, label, args.skin, lanes), args, bw,
+                                    base["ns_per_particle_step"]))
 
 
 def main(argv=None):

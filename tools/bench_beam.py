@@ -18,6 +18,7 @@ import warp as wp
 
 import warpsph
 from warpsph.model import State
+from warpsph.neighbours import SKIN
 from warpsph.scenes import build_scene
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL
 from warpsph.solver import Solver
@@ -27,7 +28,7 @@ from benchlib import device_name, measure, parse_variant, variant_scheme
 BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
 
 
-def beam_solver(resolution, label, device, use_graph):
+def beam_solver(resolution, label, device, use_graph, skin=SKIN, lanes=1):
     """(solver, a, b) for the beam case at H/dx = ``resolution`` with variant ``label``.
 
     ``a`` holds the initial state (first-mode velocity), ``b`` is the swap state; dt is the
@@ -41,7 +42,8 @@ def beam_solver(resolution, label, device, use_graph):
     case = warpsph.load_case(BEAM, o)
     scene = build_scene(case, device)
     m = scene.model
-    solver = Solver(m, variant_scheme(label), cfl=case["solver.cfl"], bounds=scene.bounds, use_graph=use_graph)
+    solver = Solver(m, variant_scheme(label), cfl=case["solver.cfl"], bounds=scene.bounds, use_graph=use_graph,
+                    skin=skin, lanes=lanes)
     a = m.state(v=scene.velocity)
     b = State(m.n_total, m.device)
     b.assign(a)

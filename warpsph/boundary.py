@@ -1,8 +1,9 @@
-"""Ghost-particle walls (eq. 49-52), regenerated before every evaluation of the rates.
+"""Ghost-particle walls (eq. 49-52), found at every rebuild of the neighbour list and
+filled before every evaluation of the rates.
 
 Each wall is a line through ``point`` with inward unit normal ``n``. Every real particle
-closer to a wall than the support radius 2h gets a ghost slot (atomic counter) holding its
-mirror image x_g = x_i - 2 ((x_i - x_S) . n) n with
+closer to a wall than the support radius 2h (plus half the list skin, `neighbours.py`) gets a
+ghost slot (atomic counter) holding its mirror image x_g = x_i - 2 ((x_i - x_S) . n) n with
 
 * velocity: free-slip mirror ``u_g = u_i + 2 ((u_S - u_i) . n) n`` (eq. 49 as printed) or
   no-slip ``u_g = 2 u_S - u_i`` (per wall, ``Wall.no_slip``);
@@ -124,9 +125,8 @@ def mirror_gradients(count: wp.array(dtype=wp.int32), source: wp.array(dtype=wp.
 class Ghosts:
     """Ghost slots of a model and the launches that refresh them."""
 
-    def __init__(self, model, radius: float, park):
+    def __init__(self, model, park):
         self.model = model
-        self.radius = radius
         self.park = park
         d = model.device
         cap = max(model.ghost_capacity, 1)
@@ -138,15 +138,25 @@ class Ghosts:
     def active(self) -> bool:
         return self.model.ghost_capacity > 0 and self.model.n_walls > 0
 
-    def refresh(self, state, scheme):
-        """Find the ghosts of ``state`` and fill their slots (before the neighbour build)."""
+    def find(self, state, radius: float):
+        """Give a ghost slot to every real particle of ``state`` within ``radius`` of a wall.
+
+        Runs when the neighbour list is rebuilt, with ``radius`` = 2h + skin/2: until the next
+        rebuild no particle comes closer to a wall than 2h without already having its slot.
+        A ghost whose source is beyond 2h has no real particle within 2h and adds nothing."""
         m = self.model
         if not self.active:
             return
         self.count.zero_()
         wp.launch(find_ghosts, dim=m.n_real,
-                  inputs=[state.x, m.wall_point, m.wall_normal, m.n_walls, self.radius, m.ghost_capacity,
+                  inputs=[state.x, m.wall_point, m.wall_normal, m.n_walls, float(radius), m.ghost_capacity,
                           self.count, self.source, self.wall_of], device=m.device)
+
+    def fill(self, state, scheme):
+        """Fill the ghost slots from their sources' current values (before every evaluation)."""
+        m = self.model
+        if not self.active:
+            return
         wp.launch(fill_kernel(scheme.stress_pressure), dim=m.ghost_capacity,
                   inputs=[self.count, self.source, self.wall_of, m.n_real, self.park, wp.vec2(*m.body_force),
                           m.wall_point, m.wall_normal, m.wall_velocity, m.wall_no_slip,

@@ -18,12 +18,13 @@ import warp as wp
 
 from .fields import Fields, PairParams
 from .model import FREE
+from .neighbours import lane_sum, launch_pairs
 from .smoothing import smoothing_funcs
 from .stress import deviatoric_rate, volumetric_rate
 
 
 @functools.cache
-def rates_kernel(scheme, dim: int = 2):
+def rates_kernel(scheme, lanes: int = 1, dim: int = 2):
     _, F = smoothing_funcs(dim)
     flux = scheme.flux
     faces = scheme.grad_v_from_faces
@@ -31,7 +32,8 @@ def rates_kernel(scheme, dim: int = 2):
 
     @wp.kernel(module="unique")
     def rates(
-        grid: wp.uint64,
+        count: wp.array(dtype=wp.int32),
+        index: wp.array2d(dtype=wp.int32),
         f: Fields,
         prm: PairParams,
         kind: wp.array(dtype=wp.int32),
@@ -41,16 +43,22 @@ def rates_kernel(scheme, dim: int = 2):
         dS: wp.array(dtype=wp.mat22),
         dp: wp.array(dtype=float),
     ):
-        i = wp.tid()
+        i, lane, stride = int(0), int(0), int(1)
+        if wp.static(lanes > 1):
+            i, lane = wp.tid()
+            stride = wp.block_dim()
+        else:
+            i = wp.tid()
         xi = f.x[i]
         Li = f.L[i]
         acc_rho = float(0.0)
         acc = wp.vec2()
-        gv = f.grad_v[i]
-        for j in wp.hash_grid_query(grid, wp.vec3(xi[0], xi[1], 0.0), prm.radius):
+        face = wp.mat22()
+        for k in range(lane, count[i], stride):
+            j = index[k, i]
             x_ji = f.x[j] - xi
             r = wp.length(x_ji)
-            if j != i and r < prm.radius and f.mass[j] > 0.0:
+            if r < prm.radius and f.mass[j] > 0.0:
                 Vj = f.mass[j] / f.rho[j]
                 gW = -F(r, prm.h) * x_ji
                 fl = wp.static(flux)(i, j, x_ji, r, gW, Vj, f, prm)
@@ -58,7 +66,13 @@ def rates_kernel(scheme, dim: int = 2):
                 acc += fl.acc
                 if wp.static(faces):
                     if f.material[j] == f.material[i]:  # own body only (see renormalisation.py)
-                        gv += wp.outer(2.0 * fl.face_dv, Li * gW) * Vj
+                        face += wp.outer(2.0 * fl.face_dv, Li * gW) * Vj
+        if wp.static(lanes > 1):
+            acc_rho = lane_sum(acc_rho)
+            acc = lane_sum(acc)
+            if wp.static(faces):
+                face = lane_sum(face)
+        gv = f.grad_v[i] + face
         if wp.static(consistent):
             acc_rho -= f.rho[i] * wp.trace(f.grad_v[i])
         m = f.materials[f.material[i]]
@@ -72,7 +86,7 @@ def rates_kernel(scheme, dim: int = 2):
     return rates
 
 
-def launch_rates(scheme, grid, fields: Fields, prm: PairParams, kind, body_force, rates, n: int, device):
-    wp.launch(rates_kernel(scheme), dim=n,
-              inputs=[grid.id, fields, prm, kind, wp.vec2(*body_force), rates.drho, rates.dv, rates.dS, rates.dp],
-              device=device)
+def launch_rates(scheme, nb, fields: Fields, prm: PairParams, kind, body_force, rates, n: int, device, lanes: int = 1):
+    launch_pairs(rates_kernel(scheme, lanes), n,
+                 [nb.count, nb.index, fields, prm, kind, wp.vec2(*body_force), rates.drho, rates.dv, rates.dS, rates.dp],
+                 lanes, device)

@@ -53,6 +53,7 @@ import functools
 import warp as wp
 
 from .fields import Fields, mat23, mat42
+from .neighbours import lane_sum, launch_pairs
 from .smoothing import smoothing_funcs
 from .stress import sigma4
 
@@ -100,8 +101,11 @@ def guarded_inverse(M: wp.mat22, floor: float) -> wp.mat22:
 
 
 @functools.cache
-def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool, dim: int = 2):
+def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool, lanes: int = 1, dim: int = 2):
     """Kernel factory: L_i (and K_i), grad U (always) and the gradients selected at build time.
+
+    ``lanes`` > 1 builds the cooperative form (`neighbours.launch_pairs`): the threads of a
+    block share one particle's list and their partial sums are reduced as tiles.
 
     With ``quadratic`` only grad U (the strain rate, eq. 30) comes from the quadratic fit;
     the density, pressure and stress gradients (delta term, MUSCL slopes) keep the linear
@@ -110,8 +114,14 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
     _, F = smoothing_funcs(dim)
 
     @wp.kernel(module="unique")
-    def renormalise(grid: wp.uint64, f: Fields, h: float, radius: float):
-        i = wp.tid()
+    def renormalise(count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32), f: Fields, h: float,
+                    radius: float):
+        i, lane, stride = int(0), int(0), int(1)
+        if wp.static(lanes > 1):
+            i, lane = wp.tid()
+            stride = wp.block_dim()
+        else:
+            i = wp.tid()
         xi = f.x[i]
         vi = f.v[i]
         M = wp.mat22()
@@ -123,10 +133,11 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
         Q = wp.mat33()
         gv2 = mat23()
         si = sigma4(f.p[i], f.S[i])
-        for j in wp.hash_grid_query(grid, wp.vec3(xi[0], xi[1], 0.0), radius):
+        for k in range(lane, count[i], stride):
+            j = index[k, i]
             d = f.x[j] - xi
             r = wp.length(d)
-            if j != i and r < radius and f.mass[j] > 0.0 and f.material[j] == f.material[i]:
+            if r < radius and f.mass[j] > 0.0 and f.material[j] == f.material[i]:
                 w = -F(r, h) * (f.mass[j] / f.rho[j])
                 gW = w * d  # grad_i W_ij V_j
                 M += wp.outer(d, gW)
@@ -143,6 +154,19 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
                     B += wp.outer(d, w * q)
                     Q += wp.outer(q, w * q)
                     gv2 += wp.outer(dv, w * q)
+        if wp.static(lanes > 1):
+            M = lane_sum(M)
+            gv = lane_sum(gv)
+            if wp.static(need_rho):
+                gr = lane_sum(gr)
+            if wp.static(need_p):
+                gp = lane_sum(gp)
+            if wp.static(need_sigma):
+                gs = lane_sum(gs)
+            if wp.static(quadratic):
+                B = lane_sum(B)
+                Q = lane_sum(Q)
+                gv2 = lane_sum(gv2)
         L_lin = guarded_inverse(M, EIG_FLOOR)
         Li = L_lin
         if wp.static(quadratic):
@@ -164,6 +188,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
     return renormalise
 
 
-def launch_renormalise(scheme, grid, fields: Fields, h: float, radius: float, n: int, device):
-    k = gradient_kernel(scheme.need_grad_rho, scheme.need_grad_p, scheme.need_grad_sigma, scheme.gradient == "quadratic")
-    wp.launch(k, dim=n, inputs=[grid.id, fields, h, radius], device=device)
+def launch_renormalise(scheme, nb, fields: Fields, h: float, n: int, device, lanes: int = 1):
+    k = gradient_kernel(scheme.need_grad_rho, scheme.need_grad_p, scheme.need_grad_sigma, scheme.gradient == "quadratic",
+                        lanes)
+    launch_pairs(k, n, [nb.count, nb.index, fields, h, nb.radius], lanes, device)

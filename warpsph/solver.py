@@ -5,6 +5,10 @@ n)`` runs ``n`` (even) steps swapping ``a`` and ``b`` and leaves the result in `
 the double step ``a -> b -> a`` is captured once in a CUDA graph and replayed: the loop
 makes no allocation, host copy or synchronisation. The time step lives in a one-element
 device array that the host sets between replays (``set_dt``).
+
+Every evaluation first checks on the device whether a real particle moved half the
+neighbour-list skin since the list was built; only then are the ghosts found again and the
+list rebuilt (``wp.capture_if``: a conditional node inside the graph; `neighbours.py`).
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from .fields import PairParams, make_fields, mat23, mat42
 from .integrate import launch_advance
 from .interactions import launch_rates
 from .model import Model, State
-from .neighbours import Neighbours
+from .neighbours import SKIN, Neighbours
 from .renormalisation import launch_renormalise
 from .schemes import Scheme
 
@@ -48,15 +52,16 @@ class Rates:
 
 class Solver:
     def __init__(self, model: Model, scheme: Scheme, *, alpha: float = 0.5, delta: float = 0.1,
-                 cfl: float = 0.3, bounds=None, use_graph: bool | None = None):
+                 cfl: float = 0.3, bounds=None, use_graph: bool | None = None, skin: float = SKIN,
+                 lanes: int = 1):
         self.model = model
         self.scheme = scheme
         self.cfl = float(cfl)
         d = model.device
         x0 = model.x0.numpy()
         lo, hi = (x0.min(axis=0), x0.max(axis=0)) if bounds is None else bounds
-        self.neighbours = Neighbours(model.n_total, model.h, lo, hi, d)
-        self.ghosts = Ghosts(model, self.neighbours.radius, self.neighbours.park)
+        self.neighbours = nb = Neighbours(model.n_total, model.n_real, model.h, lo, hi, d, skin)
+        self.ghosts = Ghosts(model, nb.park)
         self.scratch = Scratch(model.n_total, d, scheme.gradient == "quadratic")
         self.rates = Rates(model.n_total, d)
         self.mid = State(model.n_total, d)
@@ -68,6 +73,22 @@ class Solver:
         self.use_graph = d.is_cuda if use_graph is None else bool(use_graph and d.is_cuda)
         self._graphs = {}
         self.max_cl = max(m.cl for m in model.material_list)
+        if lanes < 1:
+            raise ValueError(f"lanes must be >= 1, got {lanes}")
+        self.lanes = int(lanes)  #: threads per particle in the pair loops (neighbours.launch_pairs)
+        self._allocate_list(model.state())
+
+    def _allocate_list(self, like: State):
+        self.ghosts.find(like, self.neighbours.radius + 0.5 * self.neighbours.skin)
+        self.ghosts.fill(like, self.scheme)
+        self.neighbours.allocate(like.x)
+
+    def _rebuild(self, state: State):
+        """Ghost slots and neighbour list at the positions of ``state``."""
+        nb = self.neighbours
+        self.ghosts.find(state, nb.radius + 0.5 * nb.skin)
+        self.ghosts.fill(state, self.scheme)
+        nb.build(state.x)
 
     # -- one evaluation of the rates --------------------------------------------------
     def fields(self, state: State):
@@ -77,13 +98,14 @@ class Solver:
         return self._fields[key][1]
 
     def evaluate(self, state: State):
-        m = self.model
-        self.ghosts.refresh(state, self.scheme)
-        self.neighbours.build(state.x)
+        m, nb = self.model, self.neighbours
+        nb.check(state.x)
+        wp.capture_if(nb.flag, on_true=self._rebuild, state=state)
+        self.ghosts.fill(state, self.scheme)
         f = self.fields(state)
-        launch_renormalise(self.scheme, self.neighbours.grid, f, m.h, self.neighbours.radius, m.n_real, m.device)
+        launch_renormalise(self.scheme, nb, f, m.h, m.n_real, m.device, self.lanes)
         self.ghosts.mirror(f)
-        launch_rates(self.scheme, self.neighbours.grid, f, self.prm, m.kind, m.body_force, self.rates, m.n_real, m.device)
+        launch_rates(self.scheme, nb, f, self.prm, m.kind, m.body_force, self.rates, m.n_real, m.device, self.lanes)
 
     # -- time stepping ---------------------------------------------------------------
     def step(self, state_in: State, state_out: State):
@@ -126,6 +148,7 @@ class Solver:
         """Compile and load every kernel (capture cannot) on throw-away copies of ``like``."""
         s1, s2 = State(self.model.n_total, self.model.device), State(self.model.n_total, self.model.device)
         s1.assign(like)
+        self.neighbours.flag.fill_(1)  # the rebuild kernels too, which the graph may not run
         self.step(s1, s2)
         wp.synchronize_device(self.model.device)
         for s in (s1, s2):
