@@ -53,6 +53,7 @@ class RunResult:
     device: str
     status: str
     signal: int = 0  #: the signal that interrupted the run, 0 if none
+    list_builds: int = 0  #: neighbour-list builds in this (part of the) run
 
     @property
     def ns_per_particle_step(self) -> float:
@@ -63,7 +64,8 @@ class RunResult:
         return (f"{self.status.split(':')[0]}: {self.n_particles} particles, {self.n_steps} steps (dt = {self.dt:.3e} s) to "
                 f"t = {self.sim_time * 1e3:.4g} ms on {self.device}; wall time {self.wall_time_s:.2f} s, "
                 f"{self.n_steps / max(self.wall_time_s, 1e-12):.0f} steps/s, "
-                f"{self.ns_per_particle_step:.1f} ns per particle-step -> {self.path}")
+                f"{self.ns_per_particle_step:.1f} ns per particle-step, {self.list_builds} neighbour-list builds "
+                f"-> {self.path}")
 
 
 def device_problems(name: str) -> list[str]:
@@ -268,6 +270,11 @@ def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, 
                 problem = guard.check()
                 if problem is None and solver.ghosts.overflow():
                     problem = f"ghost capacity {sim.model.ghost_capacity} exceeded at step {pr.step} (t = {pr.time:.6g} s)"
+                if problem is None and solver.neighbours.overflow():
+                    nb = solver.neighbours
+                    problem = (f"neighbour list capacity {nb.capacity} exceeded by {nb.overflow()} at step {pr.step} "
+                               f"(t = {pr.time:.6g} s): a particle has more than twice the largest initial neighbour "
+                               f"count (clumping or collapse)")
                 if problem is not None:
                     status = f"failed: {problem}"
                     break
@@ -307,6 +314,7 @@ def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, 
         raise
     finally:
         writer.close()
-    result = RunResult(out, sim.model.n_real, pr.step, wall, pr.time, pr.dt, device, status, signum)
+    result = RunResult(out, sim.model.n_real, pr.step, wall, pr.time, pr.dt, device, status, signum,
+                       solver.neighbours.rebuilds())
     log(result.summary)
     return result
