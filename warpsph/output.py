@@ -11,7 +11,7 @@ Contract (other tools rely on it):
 * ``/probes/time`` (s, counted from the scene's time origin: the start for the beam, first
   contact for the wedge; the group attribute ``time_origin`` is that instant in simulated time
   since the start) and one dataset per probe (``tip_deflection`` [m], ``root_moment``
-  [N m/m], ``kinetic_energy`` [J/m] for the beam; ``keel_pressure``, ``pressure_x045`` [Pa],
+  [N m/m], ``kinetic_energy``, ``strain_energy`` [J/m] for the beam; ``keel_pressure``, ``pressure_x045`` [Pa],
   ``midspan_deflection`` [m] for the wedge), each with ``unit`` and ``description``;
   snapshot ``time`` attributes use the same clock;
 * ``/snapshots/<n>/`` with ``x`` (n, 2) m, ``u`` (n, 2) displacement m, ``v`` (n, 2) m/s, ``rho`` kg/m^3, ``p`` Pa,

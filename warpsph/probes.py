@@ -7,7 +7,10 @@ host synchronisation; the host reads the buffer at output intervals.
 quantities: ``displacement`` (component c of u = x - x0, m), ``displacement_along``
 (u . d for the unit vector ``component = d``, m), ``stress`` (component (a, b) of the
 Cauchy stress, Pa; (2, 2) is sigma_zz), ``pressure`` (Pa), ``kinetic_energy``
-(sum 1/2 m |v|^2 over free particles, J per m of width; indices/weights unused), and
+(sum 1/2 m |v|^2 over free particles, J per m of width; indices/weights unused),
+``strain_energy`` (elastic energy of the solid particles, free and prescribed, J per m of
+width: sum V (S:S / (4G) + p^2 / (2K)) with V = m / rho and the plane-strain S_zz =
+-(S_xx + S_yy); indices/weights unused), and
 ``fluid_pressure``: the kernel-weighted (Shepard) average sum W p / sum W of the pressures of
 the fluid particles within 2h of the point x[indices[0]] + offset, a point that moves with a
 particle (e.g. a point on a wetted surface). Its numerator and denominator are accumulated in
@@ -30,7 +33,7 @@ _W, _ = smoothing_funcs(2)
 @dataclass
 class Probe:
     name: str
-    quantity: str  # displacement | stress | pressure | kinetic_energy
+    quantity: str  # see the module docstring
     indices: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     weights: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
     component: tuple = ()
@@ -98,6 +101,19 @@ def _probe_kinetic(v: wp.array(dtype=wp.vec2), mass: wp.array(dtype=float), kind
         wp.atomic_add(buf, row, col, 0.5 * mass[i] * wp.dot(v[i], v[i]))
 
 
+@wp.kernel
+def _probe_strain_energy(p: wp.array(dtype=float), S: wp.array(dtype=wp.mat22), rho: wp.array(dtype=float),
+                         mass: wp.array(dtype=float), material: wp.array(dtype=wp.int32),
+                         materials: wp.array(dtype=MaterialProps), buf: wp.array2d(dtype=float), row: int, col: int):
+    i = wp.tid()
+    mp = materials[material[i]]
+    if mp.fluid == 0:
+        s = S[i]
+        szz = -(s[0, 0] + s[1, 1])
+        ss = s[0, 0] * s[0, 0] + s[1, 1] * s[1, 1] + 2.0 * s[0, 1] * s[0, 1] + szz * szz
+        wp.atomic_add(buf, row, col, mass[i] / rho[i] * (ss / (4.0 * mp.shear) + p[i] * p[i] / (2.0 * mp.bulk)))
+
+
 class ProbeSet:
     def __init__(self, probes: list[Probe], model, n_rows: int):
         self.probes = list(probes)
@@ -135,6 +151,10 @@ class ProbeSet:
                 wp.launch(_probe_pressure, dim=len(idx), inputs=[state.p, idx, w, self.buf, row, col], device=m.device)
             elif p.quantity == "kinetic_energy":
                 wp.launch(_probe_kinetic, dim=m.n_real, inputs=[state.v, m.mass, m.kind, self.buf, row, col], device=m.device)
+            elif p.quantity == "strain_energy":
+                wp.launch(_probe_strain_energy, dim=m.n_real,
+                          inputs=[state.p, state.S, state.rho, m.mass, m.material, m.materials, self.buf, row, col],
+                          device=m.device)
             else:
                 raise ValueError(f"unknown probe quantity {p.quantity!r}")
         self.times.append(float(time))

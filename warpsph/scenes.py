@@ -18,6 +18,11 @@ from .probes import Probe
 from .smoothing import SUPPORT
 
 
+STRAIN_ENERGY = Probe("strain_energy", "strain_energy", unit="J / m",
+                      description="sum V (S:S / (4G) + p^2 / (2K)), V = m / rho, over the solid particles (free and "
+                      "prescribed): the elastic energy in plane strain")
+
+
 @dataclass
 class Scene:
     model: Model
@@ -146,6 +151,7 @@ def build_beam(case, device) -> Scene:
               "of sigma_xx(y); positive when the upper fibres are compressed (w'' > 0)",
               (float(x[root[0], 0]), 0.0)),
         Probe("kinetic_energy", "kinetic_energy", unit="J / m", description="sum 1/2 m |v|^2 of the free particles"),
+        STRAIN_ENERGY,
     ]
     margin = 3 * SUPPORT * h
     bounds = (np.array([-layers * dx - margin, -0.5 * H - margin]), np.array([L + margin, 0.5 * H + margin]))
@@ -223,6 +229,7 @@ def build_rings(case, device) -> Scene:
         Probe("left_ring_displacement", "displacement", left, np.full(n1, 1.0 / n1), (0,), "m",
               "mean x-displacement of the left ring (its centre of mass)", (-off, 0.0)),
         Probe("kinetic_energy", "kinetic_energy", unit="J / m", description="sum 1/2 m |v|^2 of all particles"),
+        STRAIN_ENERGY,
     ]
     reach = off + g["outer_radius"] + 3 * SUPPORT * h
     bounds = (np.array([-reach, -g["outer_radius"] - 3 * SUPPORT * h]), np.array([reach, g["outer_radius"] + 3 * SUPPORT * h]))

@@ -1,0 +1,48 @@
+"""The strain-energy probe against the elastic energy of a uniformly strained block."""
+
+import numpy as np
+import pytest
+
+from helpers import STEEL, lattice
+from warpsph.model import FREE, PRESCRIBED, Material, Model
+from warpsph.probes import Probe, ProbeSet
+
+WATER = Material("water", 1000.0, sound_speed=1480.0, fluid=True)
+
+
+@pytest.mark.parametrize("strain", [(1e-3, 0.0, 0.0), (2e-4, -5e-4, 3e-4)], ids=["uniaxial", "general"])
+def test_strain_energy_of_uniform_plane_strain(device, strain):
+    """A block under a uniform plane strain (e_xx, e_yy, e_xy; e_zz = 0) holds the elastic energy
+    1/2 sigma:e per unit volume, sigma = lambda tr(e) I + 2 G e; the probe gets it from S and p
+    over the solid particles (a prescribed one included, the compressed water left out)."""
+    dx, nx, ny = 0.01, 6, 4
+    xs = lattice(nx, ny, dx)
+    xw = lattice(3, 2, dx, origin=(0.0, -0.05))
+    n_s = len(xs)
+    x = np.concatenate([xs, xw])
+    material = np.r_[np.zeros(n_s, np.int32), np.ones(len(xw), np.int32)]
+    kind = np.full(len(x), FREE, np.int32)
+    kind[0] = PRESCRIBED
+    mass = np.r_[np.full(n_s, STEEL.density * dx * dx), np.full(len(xw), WATER.density * dx * dx)]
+    model = Model(x0=x, mass=mass, material=material, kind=kind, v_prescribed=np.zeros((len(x), 2)),
+                  materials=[STEEL, WATER], dx=dx, h=1.5 * dx, device=device)
+
+    exx, eyy, exy = strain
+    e = np.array([[exx, exy, 0.0], [exy, eyy, 0.0], [0.0, 0.0, 0.0]])
+    lam, G = STEEL.lame
+    sigma = lam * np.trace(e) * np.eye(3) + 2.0 * G * e
+    p = -np.trace(sigma) / 3.0
+    S = (sigma + p * np.eye(3))[:2, :2]
+    rho_s = STEEL.density * (1.0 - np.trace(e))  # compressed or stretched: V = m / rho
+    state = model.state(rho=np.r_[np.full(n_s, rho_s), np.full(len(xw), 1.01 * WATER.density)])
+    ps = state.p.numpy()
+    ps[:n_s] = p
+    state.p.assign(ps)
+    Ss = state.S.numpy()
+    Ss[:n_s] = S
+    state.S.assign(Ss)
+
+    probes = ProbeSet([Probe("strain_energy", "strain_energy")], model, 1)
+    probes.sample(state, 0.0)
+    expected = 0.5 * np.sum(sigma * e) * n_s * STEEL.density * dx * dx / rho_s
+    assert probes.values()[0, 0] == pytest.approx(expected, rel=1e-5)
