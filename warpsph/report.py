@@ -25,15 +25,23 @@ def zero_crossings(t, y):
     return np.array(out)
 
 
-def half_period_peaks(t, y, crossings):
-    """|y| maxima between consecutive zero crossings (the first from t = 0)."""
+def half_period_extrema(t, y, crossings):
+    """(|y| maxima, their times) between consecutive zero crossings (the first from t = 0)."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
     edges = np.concatenate([[0.0], crossings])
-    peaks = []
+    peaks, times = [], []
     for a, b in zip(edges[:-1], edges[1:]):
         m = (t >= a) & (t <= b)
         if m.any():
-            peaks.append(np.abs(y[m]).max())
-    return np.array(peaks)
+            k = np.argmax(np.abs(y[m]))
+            peaks.append(abs(y[m][k]))
+            times.append(t[m][k])
+    return np.array(peaks), np.array(times)
+
+
+def half_period_peaks(t, y, crossings):
+    """|y| maxima between consecutive zero crossings (the first from t = 0)."""
+    return half_period_extrema(t, y, crossings)[0]
 
 
 def beam_metrics(t, tip, moment, theory: BeamTheory, x_tip=None, x_root=None):
