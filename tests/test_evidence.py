@@ -275,6 +275,38 @@ def test_charts_from_a_tiny_table(tmp_path):
     assert "riemann_p+pu" in summary_table([table])
 
 
+def test_accuracy_cost_chart_from_a_beam_accuracy_table(tmp_path):
+    """tools/beam_accuracy.py rows (report metrics at top level, no run files, no device name in
+    the older tables) give the accuracy-against-cost chart, named after the GPU model."""
+    pytest.importorskip("matplotlib")
+    from warpsph.case import CaseError
+    from warpsph.charts import chart_tables, load_rows
+
+    rows = []
+    for k, v in enumerate(("delta", "riemann_p", "delta:quadratic,consistent")):
+        for res in (10, 20):
+            r = {"variant": v, "resolution": res, "end": 0.0095, "status": "ok", "device": "cuda:0",
+                 "wall_time_s": 10.0 * res / 10 * (1 + k), "ns_per_particle_step": 250.0, "theory_period_s": 0.0073,
+                 "moment_rms_error": 0.4 / res * 10 / (1 + k)}
+            if v != "riemann_p":
+                r["period_error"] = 0.14 * 10 / res / (1 + 2 * k)
+            rows.append(r)
+    rows.append({**rows[0], "wall_time_s": 99.0})  # a rerun point: its last row counts
+    table = tmp_path / "beam_accuracy_h100.jsonl"
+    table.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    loaded = load_rows(table)
+    assert len(loaded) == 6 and max(r["wall_time_s"] for r in loaded) == 99.0
+    assert {r["parameters"]["solver.gradient"] for r in loaded} == {"linear", "quadratic"}
+    written = chart_tables([table], tmp_path / "fig", prefix="beam_", device_name="NVIDIA H100 80GB HBM3")
+    assert [p.name for p in written] == ["beam_accuracy_cost_h100.png"]
+    assert written[0].stat().st_size > 5000
+    assert [p.name for p in chart_tables([table], tmp_path / "fig2")] == [f"{tmp_path.name}_accuracy_cost_cuda0.png"]
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text(json.dumps({"resolution": 10}) + "\n")
+    with pytest.raises(CaseError, match="neither a sweep row"):
+        load_rows(bad)
+
+
 @pytest.mark.parametrize("backend", ["matplotlib", "pyvista"])
 def test_render_writes_png_from_a_tiny_file(tmp_path, backend):
     pytest.importorskip(backend)

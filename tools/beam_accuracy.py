@@ -18,9 +18,10 @@ import sys
 from pathlib import Path
 
 import warpsph
-from benchlib import parse_variant
+from benchlib import device_name
 from warpsph.report import report
-from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_SCHEMES
+from warpsph.runner import resolve_device
+from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_SCHEMES, parse_variant
 
 BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
 
@@ -61,6 +62,7 @@ def main():
         for line in table.read_text().splitlines():
             r = json.loads(line)
             done.add((r["variant"], r["resolution"], r["end"], r.get("clamp", "particles")))
+    dev_name = device_name(resolve_device(a.device))
     for res in a.resolutions:
         for v in variants:
             if (v, res, a.end, a.clamp) in done:
@@ -69,7 +71,7 @@ def main():
             path = runs / f"{v.replace(':', '_').replace(',', '_').replace('+', '_')}_{a.clamp}_r{res}.h5"
             result = warpsph.run(case, device=a.device, out=path, log=lambda m: None)
             m = report(path)
-            m.update(variant=v, end=a.end, clamp=a.clamp, ns_per_particle_step=result.ns_per_particle_step,
+            m.update(variant=v, end=a.end, clamp=a.clamp, device_name=dev_name, ns_per_particle_step=result.ns_per_particle_step,
                      steps_per_s=result.n_steps / max(result.wall_time_s, 1e-12))
             with table.open("a") as f:
                 f.write(json.dumps(m, default=float) + "\n")

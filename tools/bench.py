@@ -62,12 +62,12 @@ import warp as wp
 
 from warpsph.model import FREE, Material, Model, State
 from warpsph.neighbours import Neighbours
-from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL
+from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, parse_variant
 from warpsph.smoothing import smoothing_funcs
 from warpsph.solver import Solver
 
 from bench_beam import beam_solver
-from benchlib import device_name, measure, parse_variant, variant_scheme
+from benchlib import device_name, measure, variant_scheme
 
 STEEL = Material("steel", 7800.0, 200e9, 0.3)
 BLOCK_DX = 1.0e-3  #: block lattice spacing [m]

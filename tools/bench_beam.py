@@ -19,10 +19,10 @@ import warp as wp
 import warpsph
 from warpsph.model import State
 from warpsph.scenes import build_scene
-from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL
+from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, parse_variant
 from warpsph.solver import Solver
 
-from benchlib import device_name, measure, parse_variant, variant_scheme
+from benchlib import device_name, measure, variant_scheme
 
 BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
 

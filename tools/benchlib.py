@@ -13,7 +13,7 @@ import time
 
 import warp as wp
 
-from warpsph.schemes import get_scheme
+from warpsph.schemes import get_scheme, parse_variant
 
 PROBE = 2  #: repetitions of the probe run (Solver.advance needs an even count)
 MAX_REPS = 200_000
@@ -22,14 +22,6 @@ MAX_REPS = 200_000
 def device_name(dev) -> str:
     """The GPU's name (e.g. "NVIDIA H100 80GB HBM3") or the host's processor."""
     return dev.name if dev.is_cuda else platform.processor() or platform.machine()
-
-
-def parse_variant(label: str):
-    """``scheme[+muscl][:gradient,momentum]`` -> (scheme, muscl, gradient, momentum)."""
-    base, _, opts = label.partition(":")
-    scheme, _, muscl = base.partition("+")
-    gradient, momentum = opts.split(",") if opts else ("linear", "paper")
-    return scheme, muscl or "none", gradient, momentum
 
 
 def variant_scheme(label: str):

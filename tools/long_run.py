@@ -5,7 +5,7 @@
         --variants delta riemann_p+pu riemann_sigma+test1 --table out/long_run.jsonl \\
         --chart docs/figures/beam_long_run.png
 
-A variant is ``scheme[+muscl][:gradient,momentum]`` (``tools/benchlib.parse_variant``), run
+A variant is ``scheme[+muscl][:gradient,momentum]`` (``warpsph.schemes.parse_variant``), run
 with the case settings of ``tools/beam_accuracy.py`` (the quadratic fit at cfl 0.2) for
 ``periods`` thin-plate periods (T = 7.2896 ms). Each finished run appends one row to the
 table: period, the tip-deflection peaks (one per half period, between zero crossings), the

@@ -11,11 +11,16 @@ regenerates every chart of every table in one command:
 * ``moment_schemes_r<R>.png``: M(t) of every scheme against M_th(t) (paper fig. 5);
 * ``stability_map.png``: scheme against CFL, stable or failed with the time to failure.
 
-File names are prefixed with the table's directory name (the sweep's name).
+A table is a sweep's ``results.jsonl`` or a ``tools/beam_accuracy.py`` table (one row per
+variant and resolution, no run files: only the accuracy-against-cost chart applies). File
+names are prefixed with the table's directory name (the sweep's name) unless a prefix is given;
+``<device>`` is ``cpu`` or the GPU model (``h100``) read from the rows' device name.
 """
 
 from __future__ import annotations
 
+import json
+import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -23,6 +28,8 @@ import h5py
 import numpy as np
 
 from .beam_theory import BeamTheory
+from .case import CaseError
+from .schemes import parse_variant, variant_label
 
 
 def _plt():
@@ -35,20 +42,61 @@ def _plt():
 
 
 def label(row) -> str:
-    """Scheme label, ``scheme`` or ``scheme+muscl``."""
+    """Variant label ``scheme[+muscl][:gradient,momentum]``, and the clamp when it is the ghost wall."""
     p = row["parameters"]
-    return p["solver.scheme"] + ("" if p["solver.muscl"] == "none" else "+" + p["solver.muscl"])
+    lab = variant_label(p["solver.scheme"], p["solver.muscl"], p.get("solver.gradient", "linear"),
+                        p.get("solver.momentum", "paper"))
+    return lab + (", ghost clamp" if p.get("geometry.clamp") == "ghosts" else "")
+
+
+def _from_accuracy_row(r) -> dict:
+    """A tools/beam_accuracy.py row (the report's metrics at top level) in the sweep row layout."""
+    scheme, muscl, gradient, momentum = parse_variant(r["variant"])
+    clamp = r.get("clamp", "particles")
+    return {"key": json.dumps([r["variant"], r["resolution"], r["end"], clamp]), "status": r["status"],
+            "device": r["device"], "device_name": r.get("device_name"), "wall_time_s": r["wall_time_s"],
+            "ns_per_particle_step": r.get("ns_per_particle_step"), "metrics": r,
+            "parameters": {"solver.scheme": scheme, "solver.muscl": muscl, "solver.gradient": gradient,
+                           "solver.momentum": momentum, "geometry.resolution": r["resolution"],
+                           "geometry.clamp": clamp, "time.end": r["end"]}}
 
 
 def load_rows(table) -> list[dict]:
-    """Rows of a table, each with ``path``: its HDF5 file resolved against the table."""
-    from .sweep import read_table
-
+    """Rows of a sweep or tools/beam_accuracy.py table in the sweep layout, one per point (a
+    rerun point's last row wins), each with ``path``: its HDF5 file resolved against the table
+    (None for a table that names no files)."""
     table = Path(table)
-    rows = read_table(table)
-    for r in rows:
-        r["path"] = table.parent / r["file"]
-    return rows
+    rows = {}
+    for n, line in enumerate(table.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            r = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise CaseError(f"{table}: line {n} is not JSON ({exc.msg})") from exc
+        if "variant" in r and "key" not in r:
+            try:
+                r = _from_accuracy_row(r)
+            except (KeyError, ValueError) as exc:
+                raise CaseError(f"{table}: line {n}: not a tools/beam_accuracy.py row ({exc!r} missing or malformed)") from exc
+        elif "key" not in r:
+            raise CaseError(f"{table}: line {n} is neither a sweep row (no 'key') nor a tools/beam_accuracy.py row "
+                            "(no 'variant')")
+        r["path"] = table.parent / r["file"] if r.get("file") else None
+        rows[r["key"]] = r
+    return list(rows.values())
+
+
+def _has_file(r) -> bool:
+    return r["path"] is not None and Path(r["path"]).is_file()
+
+
+def device_tag(device: str, name: str | None) -> str:
+    """``cpu``, the GPU model from its name ("NVIDIA H100 80GB HBM3" -> ``h100``) or the device."""
+    if device == "cpu":
+        return "cpu"
+    m = re.search(r"\b([A-Z]\d{2,4})\b", name or "")
+    return m.group(1).lower() if m else device.replace(":", "")
 
 
 def _ok(rows):
@@ -58,8 +106,9 @@ def _ok(rows):
             and r["parameters"]["time.end"] >= r["metrics"]["theory_period_s"]]
 
 
-def _healthy(rows):
-    return [r for r in rows if r.get("stability", {}).get("healthy")]
+def _not_failed(rows):
+    """Rows whose stability detectors passed or were not run (tools/beam_accuracy.py tables)."""
+    return [r for r in rows if r.get("stability", {}).get("healthy", True)]
 
 
 def _tagged(curve_label):
@@ -86,17 +135,17 @@ MARKERS = "osD^vP*Xh<>"
 
 
 def accuracy_cost(rows, out_dir, prefix="") -> list[Path]:
-    """One chart per device of the beam's accuracy against wall time (healthy runs only: a run
-    that failed its stability detectors is on the stability map, not on the front)."""
+    """One chart per device of the beam's accuracy against wall time (no run that failed its
+    stability detectors: it is on the stability map, not on the front)."""
     plt = _plt()
     by_device = defaultdict(list)
-    for r in _healthy(_ok(rows)):
+    for r in _not_failed(_ok(rows)):
         if "period_error" in r["metrics"] or "moment_rms_error" in r["metrics"]:
             by_device[r["device"]].append(r)
     written = []
     for device, rs in by_device.items():
         labels = sorted({label(r) for r in rs})
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+        fig, axes = plt.subplots(1, 2, figsize=(11, 5.2))
         for ax, metric, name in ((axes[0], "period_error", "|period error|"),
                                  (axes[1], "moment_rms_error", "root-moment rms error / amplitude")):
             pts = []
@@ -107,7 +156,7 @@ def accuracy_cost(rows, out_dir, prefix="") -> list[Path]:
                     continue
                 x = [r["wall_time_s"] for r in sel]
                 y = [abs(r["metrics"][metric]) for r in sel]
-                ax.plot(x, y, marker=MARKERS[k % len(MARKERS)], linestyle=":", label=lab)
+                ax.plot(x, y, marker=MARKERS[k % len(MARKERS)], color=f"C{k % 10}", linestyle=":")
                 for r, xi, yi in zip(sel, x, y):
                     ax.annotate(f"{r['parameters']['geometry.resolution']}", (xi, yi), textcoords="offset points",
                                 xytext=(4, 3), fontsize=7)
@@ -115,17 +164,20 @@ def accuracy_cost(rows, out_dir, prefix="") -> list[Path]:
             front = pareto_front(pts)
             if front:
                 fx, fy = zip(*front)
-                ax.step(fx, fy, where="post", color="k", linewidth=1.0, alpha=0.6, label="Pareto front")
+                ax.step(fx, fy, where="post", color="k", linewidth=1.0, alpha=0.6)
             ax.set_xscale("log")
             ax.set_yscale("log")
             ax.set_xlabel("wall time [s]")
             ax.set_ylabel(name)
             ax.grid(True, which="both", alpha=0.3)
-        axes[0].legend(fontsize=7)
+        handles = [plt.Line2D([], [], marker=MARKERS[k % len(MARKERS)], color=f"C{k % 10}", linestyle=":", label=lab)
+                   for k, lab in enumerate(labels)] + [plt.Line2D([], [], color="k", alpha=0.6, label="Pareto front")]
+        rows_legend = (len(handles) + 3) // 4
+        fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7)
         name = rs[0].get("device_name") or device
         fig.suptitle(f"Beam: accuracy against cost on {device} ({name}); labels: H/dx")
-        fig.tight_layout()
-        out = Path(out_dir) / f"{prefix}accuracy_cost_{device.replace(':', '')}.png"
+        fig.tight_layout(rect=(0, 0.045 * rows_legend + 0.02, 1, 1))
+        out = Path(out_dir) / f"{prefix}accuracy_cost_{device_tag(device, name)}.png"
         fig.savefig(out, dpi=110)
         plt.close(fig)
         written.append(out)
@@ -180,7 +232,7 @@ def _group(rows, key):
 def sensitivity(rows, out_dir, prefix="") -> list[Path]:
     """delta-SPH moment against theory: each alpha at delta = 0.1, each delta at alpha = 0.5."""
     written = []
-    ok = [r for r in _ok(rows) if r["parameters"]["solver.scheme"] == "delta" and Path(r["path"]).is_file()]
+    ok = [r for r in _ok(rows) if r["parameters"]["solver.scheme"] == "delta" and _has_file(r)]
     for vary, fixed, value in (("alpha", "delta", 0.1), ("delta", "alpha", 0.5)):
         sel = [r for r in ok if np.isclose(r["parameters"][f"solver.{fixed}"], value)]
         for res, rs in sorted(_group(sel, lambda r: r["parameters"]["geometry.resolution"]).items()):
@@ -197,7 +249,7 @@ def sensitivity(rows, out_dir, prefix="") -> list[Path]:
 def schemes_moment(rows, out_dir, prefix="") -> list[Path]:
     """M(t) of every scheme at each resolution that has more than one scheme."""
     written = []
-    ok = [r for r in _ok(rows) if Path(r["path"]).is_file()]
+    ok = [r for r in _ok(rows) if _has_file(r)]
     for res, rs in sorted(_group(ok, lambda r: r["parameters"]["geometry.resolution"]).items()):
         by_label = _group(rs, label)
         if len(by_label) < 2:
@@ -257,16 +309,20 @@ def stability_map(rows, out_dir, prefix="") -> list[Path]:
 CHARTS = (accuracy_cost, sensitivity, schemes_moment, stability_map)
 
 
-def chart_tables(tables, out_dir) -> list[Path]:
-    """Every chart each table supports, into ``out_dir``; returns the files written."""
+def chart_tables(tables, out_dir, prefix: str | None = None, device_name: str | None = None) -> list[Path]:
+    """Every chart each table supports, into ``out_dir``; returns the files written. ``prefix``
+    replaces the table's directory name in the file names; ``device_name`` stands in for rows
+    that record none (tools/beam_accuracy.py tables written before it recorded the name)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     for table in tables:
         rows = load_rows(table)
-        prefix = Path(table).resolve().parent.name + "_"
+        for r in rows:
+            r["device_name"] = r.get("device_name") or device_name
+        pre = Path(table).resolve().parent.name + "_" if prefix is None else prefix
         for chart in CHARTS:
-            written += chart(rows, out_dir, prefix)
+            written += chart(rows, out_dir, pre)
     return written
 
 
@@ -283,8 +339,9 @@ def summary_table(tables) -> str:
             pe = f"{100 * m['period_error']:+.2f} %" if "period_error" in m else "–"
             me = f"{100 * m['moment_rms_error']:.1f} %" if "moment_rms_error" in m else "–"
             ft = st.get("failure_time_s")
-            lines.append(f"| {name} | {label(r)} | {p.get('geometry.resolution', '–')} | {p['solver.alpha']:g} | "
-                         f"{p['solver.delta']:g} | {stability_cfl(r):.3g} | {r['status'][:40]} | {pe} | {me} | "
-                         f"{r.get('wall_time_s', float('nan')):.1f} | {r.get('ns_per_particle_step', float('nan')):.0f} | "
+            num = lambda v: "–" if v is None else f"{v:.3g}"  # noqa: E731
+            lines.append(f"| {name} | {label(r)} | {p.get('geometry.resolution', '–')} | {num(p.get('solver.alpha'))} | "
+                         f"{num(p.get('solver.delta'))} | {num(stability_cfl(r))} | {r['status'][:40]} | {pe} | {me} | "
+                         f"{r.get('wall_time_s', float('nan')):.1f} | {r.get('ns_per_particle_step') or float('nan'):.0f} | "
                          f"{st.get('healthy', '–')} | {'–' if ft is None else f'{ft * 1e3:.3g}'} |")
     return "\n".join(lines)

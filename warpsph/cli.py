@@ -5,7 +5,7 @@
     warpsph report FILE [--json]
     warpsph export FILE --vtk DIR
     warpsph sweep SPEC [--device D] [--output DIR] [--set k=v ...] [--dry-run]
-    warpsph chart TABLE... [--out DIR] [--markdown]
+    warpsph chart TABLE... [--out DIR] [--prefix P] [--device-name NAME] [--markdown]
     warpsph render FILE... --field NAME --time T --out PNG
     warpsph stability FILE [--json]
 
@@ -51,8 +51,10 @@ def _parser():
                    help="override a case key for every point, over the grid (restricts an axis to one value)")
     w.add_argument("--dry-run", action="store_true", help="list the points and whether each is done")
     c = sub.add_parser("chart", help="charts (PNG) from results tables")
-    c.add_argument("tables", nargs="+", help="results.jsonl files written by sweep")
+    c.add_argument("tables", nargs="+", help="results.jsonl files written by sweep, or tools/beam_accuracy.py tables")
     c.add_argument("--out", default="docs/figures", help="output directory (default docs/figures)")
+    c.add_argument("--prefix", help="file name prefix (default: the table's directory name and '_')")
+    c.add_argument("--device-name", help="device name for rows that record none (e.g. \"NVIDIA H100 80GB HBM3\")")
     c.add_argument("--markdown", action="store_true", help="also print a Markdown table of every row")
     v = sub.add_parser("render", help="off-screen picture of a snapshot field")
     v.add_argument("files", nargs="+", help="run file(s); several give one panel row each")
@@ -171,7 +173,7 @@ def _chart(args) -> int:
     from .charts import chart_tables, summary_table
 
     _files_exist(args.tables)
-    for path in chart_tables(args.tables, args.out):
+    for path in chart_tables(args.tables, args.out, args.prefix, args.device_name):
         print(path)
     if args.markdown:
         print(summary_table(args.tables))

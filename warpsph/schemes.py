@@ -38,6 +38,20 @@ QUADRATIC_SCHEMES = ("plain", "delta", "riemann_p")
 QUADRATIC_MAX_CFL = 0.2  #: measured stability limit of the quadratic fit with the midpoint stepper
 
 
+def parse_variant(label: str):
+    """``scheme[+muscl][:gradient,momentum]`` -> (scheme, muscl, gradient, momentum)."""
+    base, _, opts = label.partition(":")
+    scheme, _, muscl = base.partition("+")
+    gradient, momentum = opts.split(",") if opts else ("linear", "paper")
+    return scheme, muscl or "none", gradient, momentum
+
+
+def variant_label(scheme: str, muscl: str = "none", gradient: str = "linear", momentum: str = "paper") -> str:
+    """The label ``parse_variant`` reads: ``scheme[+muscl][:gradient,momentum]``, defaults left out."""
+    base = scheme if muscl == "none" else f"{scheme}+{muscl}"
+    return base if (gradient, momentum) == ("linear", "paper") else f"{base}:{gradient},{momentum}"
+
+
 @dataclass(frozen=True)
 class Scheme:
     name: str
