@@ -137,3 +137,30 @@ def test_half_model_matches_full_model(tmp_path):
     assert np.sqrt(np.mean((ph - pf) ** 2)) < 1e-3 * 8.0e6
     assert np.abs(wh - wf).max() < 1e-3 * np.abs(wf).max() + 1e-8
     assert np.abs(wf).max() > 1e-5  # the side did deflect
+
+
+def test_wedge_summary_chart_references_and_solid_render(tmp_path, monkeypatch):
+    """tools/wedge_summary.py --plot (paper fig. 8) on a 0.2 ms H/dx = 2 run: the chart is drawn and
+    its reference values are Wagner's and the static strip's; ``render --solid`` draws the plate only."""
+    pytest.importorskip("matplotlib")
+    monkeypatch.syspath_prepend(str(WEDGE.parents[1] / "tools"))
+    import wedge_summary
+
+    from warpsph.render import load_frame
+
+    run = _wedge(tmp_path, "short", **{"time.end": 2e-4, "geometry.resolution": 2, "time.snapshot_interval": 1e-4})
+    ref = wedge_summary.references(run)
+    c_dot = np.pi * 30.0 / (2 * np.tan(np.radians(10.0)))
+    assert ref["spray_root_pressure"] == pytest.approx(0.5 * 1000.0 * c_dot**2, rel=1e-9)  # 35.7 MPa
+    assert ref["spray_root_time_x045"] == pytest.approx(0.45 / c_dot, rel=1e-9)  # 1.68 ms
+    # free span at H/dx = 2: 30 columns of ds = 0.6 m / cos 10 deg / 30, minus 3 support columns at each end
+    span = 24 * 0.6 / np.cos(np.radians(10.0)) / 30
+    EI = 67.5e9 / (1 - 0.34**2) * 0.04**3 / 12
+    assert ref["free_span"] == pytest.approx(span) and ref["static_deflection"] == pytest.approx(8.0176e6 * span**4 / (384 * EI), rel=1e-4)
+    png = tmp_path / "probes.png"
+    assert wedge_summary.main([str(run), str(run), "--plot", str(png), "--json", str(tmp_path / "w.json")]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20000
+    assert wedge_summary.main([str(tmp_path / "none.h5"), "--plot", str(png)]) == 2
+    with h5py.File(run) as f:
+        n_solid, n = int(f.attrs["info.n_solid"]), int(f.attrs["n_particles"])
+    assert len(load_frame(run, "S_yy", 1e-4, solid=True).x) == n_solid < n == len(load_frame(run, "S_yy", 1e-4).x)

@@ -1,22 +1,30 @@
-"""Summarise wedge runs: probe peaks and window means, and export the probe histories.
+"""Summarise wedge runs: probe peaks and window means, probe histories as JSON and as a chart.
 
     python tools/wedge_summary.py out/wedge.h5 [more.h5 ...] [--json docs/results/x.json]
-        [--syy 1.6e-3 --png docs/results/wedge_syy.png]
+        [--plot docs/figures/wedge_probes.png]
 
 Prints one line per file. ``--json`` writes, per file, the probe histories (time relative to
 first contact, s; pressures Pa; deflection m) decimated to the probe interval, with the run's
-attributes and the summary numbers. ``--syy T --png FILE`` draws S_yy of the solid at the
-snapshot nearest to T (after first contact) for every file, side by side.
+attributes and the summary numbers. ``--plot PNG`` draws keel pressure, pressure at x = 0.45 m
+and mid-span deflection against time from first contact, one curve per file (paper fig. 8), with
+Wagner's rigid-wedge keel pressure, spray-root pressure and arrival time, and the static
+clamped-clamped deflection. S_yy of the plate (paper fig. 9):
+``warpsph render FILE... --field S_yy --time 1.6e-3 --solid --out PNG``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import sys
 from pathlib import Path
 
 import h5py
 import numpy as np
+
+from warpsph.wedge import (PRESSURE_X, static_midspan_deflection, wagner_expansion_speed, wagner_keel_pressure,
+                           wagner_spray_root_pressure)
 
 
 def summary(path) -> dict:
@@ -56,37 +64,76 @@ def histories(path) -> dict:
                 for k in ("time", "keel_pressure", "pressure_x045", "midspan_deflection")}
 
 
-def plot_syy(paths, when, png):
+def references(path) -> dict:
+    """Rigid-wedge and static reference values of a run (warpsph.wedge): Wagner's keel pressure
+    rho V c_dot, the spray-root peak 1/2 rho c_dot^2 and its arrival x / c_dot at x = 0.45 m, and
+    the static clamped-clamped mid-span deflection of the free span under the Wagner keel pressure."""
+    with h5py.File(path) as f:
+        d = json.loads(f.attrs["case_data"])
+        ds, layers = float(f.attrs["info.ds"]), int(f.attrs["info.clamp_layers"])
+    g, m, V, rho = d["geometry"], d["material"], d["motion"]["velocity"], d["fluid"]["density"]
+    side = g["length"] / math.cos(math.radians(g["deadrise"]))
+    span = (round(side / ds) - 2 * layers) * ds
+    q = wagner_keel_pressure(rho, V, g["deadrise"])
+    return {"wagner_keel_pressure": q, "spray_root_pressure": wagner_spray_root_pressure(rho, V, g["deadrise"]),
+            "spray_root_time_x045": PRESSURE_X[1][1] / wagner_expansion_speed(V, g["deadrise"]),
+            "free_span": span, "static_deflection": static_midspan_deflection(q, span, m["youngs_modulus"],
+                                                                              m["poisson_ratio"], g["thickness"])}
+
+
+def plot_histories(paths, png):
+    """Keel pressure, pressure at x = 0.45 m and mid-span deflection against time from first
+    contact (paper fig. 8), one curve per file, with the reference values of the first file."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(paths), 1, figsize=(9, 2.2 * len(paths)), squeeze=False)
-    for ax, path in zip(axes[:, 0], paths):
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
+    for k, path in enumerate(paths):
+        s = summary(path)
         with h5py.File(path) as f:
-            snaps = f["snapshots"]
-            k = min(snaps, key=lambda s: abs(snaps[s].attrs["time"] - when))
-            s = snaps[k]
-            mat = np.zeros(len(s["kind"]), bool)
-            mat[: int(f.attrs["info.n_solid"])] = True
-            x, syy = s["x"][()][mat], s["stress"][()][mat, 1, 1] + s["p"][()][mat]
-            sc = ax.scatter(x[:, 0], x[:, 1], c=syy / 1e6, s=8, cmap="RdBu_r")
-            fig.colorbar(sc, ax=ax, label="S_yy [MPa]")
-            ax.set_title(f"{f.attrs['scheme']}, H/dx = {json.loads(f.attrs['case_data'])['geometry']['resolution']}, "
-                         f"t = {s.attrs['time'] * 1e3:.2f} ms after contact", fontsize=9)
-            ax.set_aspect("equal")
+            g = f["probes"]
+            t, series = g["time"][()] * 1e3, [g["keel_pressure"][()] / 1e6, g["pressure_x045"][()] / 1e6,
+                                              g["midspan_deflection"][()] * 1e3]
+        lab = f"{s['scheme']}, H/dx = {s['resolution']}"
+        for ax, y in zip(axes, series):
+            ax.plot(t, y, color=f"C{k % 10}", linewidth=1.0, label=lab)
+    ref = references(paths[0])
+    axes[0].axhline(ref["wagner_keel_pressure"] / 1e6, color="k", linestyle="--", linewidth=1.0,
+                    label=f"Wagner rho V c_dot = {ref['wagner_keel_pressure'] / 1e6:.2f} MPa")
+    axes[1].axhline(ref["spray_root_pressure"] / 1e6, color="k", linestyle="--", linewidth=1.0,
+                    label=f"Wagner spray root 1/2 rho c_dot^2 = {ref['spray_root_pressure'] / 1e6:.1f} MPa")
+    axes[1].axvline(ref["spray_root_time_x045"] * 1e3, color="k", linestyle=":", linewidth=1.0,
+                    label=f"its arrival x / c_dot = {ref['spray_root_time_x045'] * 1e3:.2f} ms")
+    axes[2].axhline(ref["static_deflection"] * 1e3, color="k", linestyle="--", linewidth=1.0,
+                    label=f"static q l^4/(384 E'I), q = rho V c_dot, l = {ref['free_span']:.3f} m: "
+                          f"{ref['static_deflection'] * 1e3:.2f} mm")
+    for ax, name in zip(axes, ("keel pressure [MPa]", "pressure at x = 0.45 m [MPa]", "mid-span deflection [mm]")):
+        ax.set_xlabel("t after first contact [ms]")
+        ax.set_ylabel(name)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_ylim(0, 3 * ref["wagner_keel_pressure"] / 1e6)  # the impact transient (about 40 MPa) is clipped
+    axes[1].set_ylim(top=1.4 * ref["spray_root_pressure"] / 1e6)  # room for the legend above the reference
+    fig.suptitle("Wedge impact: probe histories against the rigid-wedge (Wagner) and static references")
     fig.tight_layout()
     fig.savefig(png, dpi=110)
+    plt.close(fig)
+    return Path(png)
 
 
-def main():
-    p = argparse.ArgumentParser()
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("files", nargs="+")
-    p.add_argument("--json")
-    p.add_argument("--syy", type=float)
-    p.add_argument("--png")
-    a = p.parse_args()
+    p.add_argument("--json", help="write the probe histories and summaries here")
+    p.add_argument("--plot", metavar="PNG", help="draw the probe histories of every file (paper fig. 8)")
+    a = p.parse_args(argv)
+    missing = [f for f in a.files if not Path(f).is_file()]
+    if missing:
+        for f in missing:
+            print(f"wedge_summary: error: file not found: {f}", file=sys.stderr)
+        return 2
     out = []
     for path in a.files:
         s = summary(path)
@@ -100,9 +147,10 @@ def main():
         out.append({"summary": s, "probes": histories(path)})
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=1))
-    if a.syy is not None and a.png:
-        plot_syy(a.files, a.syy, a.png)
+    if a.plot:
+        print(plot_histories(a.files, a.plot))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -6,7 +6,7 @@
     warpsph export FILE --vtk DIR
     warpsph sweep SPEC [--device D] [--output DIR] [--set k=v ...] [--dry-run]
     warpsph chart TABLE... [--out DIR] [--prefix P] [--device-name NAME] [--markdown]
-    warpsph render FILE... --field NAME --time T --out PNG
+    warpsph render FILE... --field NAME --time T --out PNG [--solid]
     warpsph stability FILE [--json]
 
 Exit codes: 0 done; 2 bad input (case, device or file: one ``warpsph: error:`` line per
@@ -63,6 +63,7 @@ def _parser():
     v.add_argument("--out", required=True, help="PNG file")
     v.add_argument("--backend", default="auto", choices=("auto", "pyvista", "matplotlib"))
     v.add_argument("--clim", type=float, nargs=2, metavar=("MIN", "MAX"), help="colour scale limits")
+    v.add_argument("--solid", action="store_true", help="solid particles only (the wedge's plate without the water)")
     k = sub.add_parser("stability", help="stability detectors over a run file")
     k.add_argument("file")
     k.add_argument("--json", action="store_true")
@@ -184,7 +185,7 @@ def _render(args) -> int:
     from .render import render
 
     _files_exist(args.files)
-    used = render(args.files, args.field, args.time, args.out, clim=args.clim, backend=args.backend)
+    used = render(args.files, args.field, args.time, args.out, clim=args.clim, backend=args.backend, solid=args.solid)
     print(f"{args.out} ({used})")
     return 0
 

@@ -7,7 +7,9 @@ matplotlib scatter instead, and the caller is told which backend was used.
 Fields, from the snapshot nearest the requested time: ``sigma_xx``, ``sigma_yy``, ``sigma_xy``
 (Cauchy stress, Pa), ``S_yy`` (deviatoric, sigma_yy + p, Pa), ``p`` (Pa), ``|U|`` (speed, m/s),
 ``rho`` (kg/m^3). A panel stacks several files (e.g. one per scheme) at the same instant with
-one shared colour scale (paper fig. 6).
+one shared colour scale (paper fig. 6). ``solid=True`` draws the solid particles only (the
+first ``info.n_solid`` of a fluid-structure run, e.g. the wedge's plate; every particle of a
+run without fluid).
 """
 
 from __future__ import annotations
@@ -38,8 +40,8 @@ class Frame:
     title: str
 
 
-def load_frame(path, field: str, time: float, title: str | None = None) -> Frame:
-    """The field of the snapshot nearest ``time`` [s] in a run file."""
+def load_frame(path, field: str, time: float, title: str | None = None, solid: bool = False) -> Frame:
+    """The field of the snapshot nearest ``time`` [s] in a run file (its solid particles only if ``solid``)."""
     if field not in FIELDS:
         raise ValueError(f"unknown field {field!r}; choose one of {', '.join(FIELDS)}")
     with h5py.File(path, "r") as f:
@@ -49,6 +51,9 @@ def load_frame(path, field: str, time: float, title: str | None = None) -> Frame
         g = min(snaps, key=lambda s: abs(s.attrs["time"] - time))
         unit, get = FIELDS[field]
         x, v, t = g["x"][()], np.asarray(get(g), float), float(g.attrs["time"])
+        if solid and "info.n_solid" in f.attrs:
+            n = int(f.attrs["info.n_solid"])
+            x, v = x[:n], v[:n]
         dx = float(f.attrs.get("info.dx", np.sqrt(np.ptp(x[:, 0]) * np.ptp(x[:, 1]) / len(x))))
         name = title or str(f.attrs.get("scheme", Path(path).stem))
     return Frame(x, v, t, dx, f"{name}, {field} [{unit}], t = {t * 1e3:.4g} ms")
@@ -125,12 +130,12 @@ def _render_matplotlib(frames, out, field, clim, width_px):
 
 
 def render(paths, field: str, time: float, out, titles=None, clim=None, backend: str = "auto",
-           width_px: int = 1400) -> str:
+           width_px: int = 1400, solid: bool = False) -> str:
     """Render ``field`` of each run file in ``paths`` (one panel row each) near ``time`` [s]
     into the PNG ``out``; returns the backend used (``pyvista`` or ``matplotlib``)."""
     paths = [paths] if isinstance(paths, (str, Path)) else list(paths)
     titles = titles or [None] * len(paths)
-    frames = [load_frame(p, field, time, t) for p, t in zip(paths, titles)]
+    frames = [load_frame(p, field, time, t, solid) for p, t in zip(paths, titles)]
     clim = _limits(frames, clim)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
