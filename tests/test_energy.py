@@ -1,4 +1,6 @@
-"""The strain-energy probe against the elastic energy of a uniformly strained block."""
+"""The strain-energy probe: against the elastic energy of a uniformly strained block; older files without it."""
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -46,3 +48,21 @@ def test_strain_energy_of_uniform_plane_strain(device, strain):
     probes.sample(state, 0.0)
     expected = 0.5 * np.sum(sigma * e) * n_s * STEEL.density * dx * dx / rho_s
     assert probes.values()[0, 0] == pytest.approx(expected, rel=1e-5)
+
+
+def test_resume_of_a_file_without_the_strain_energy_probe_is_refused(tmp_path):
+    """A beam file written before the probe existed cannot be continued: a clear error, not a KeyError."""
+    import h5py
+
+    import warpsph
+    from warpsph.case import CaseError
+    from warpsph.runner import resume
+
+    beam = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
+    case = warpsph.load_case(beam, {"geometry.resolution": 4, "time.end": 1e-4, "time.progress_interval": 1e9})
+    out = tmp_path / "old.h5"
+    warpsph.run(case, device="cpu", out=out, log=lambda m: None)
+    with h5py.File(out, "r+") as f:
+        del f["probes/strain_energy"]
+    with pytest.raises(CaseError, match="no probe strain_energy"):
+        resume(out, overrides={"time.end": 2e-4}, log=lambda m: None)

@@ -206,6 +206,10 @@ def resume(path, device: str | None = None, overrides: dict | None = None, log=N
             ckpt.restore(g, sim.a)
             sim.b.assign(sim.a)
             rows = progress.n_probe_rows
+            missing = [n for n in sim.probes.names if n not in f["probes"]]
+            if missing:
+                raise CaseError(f"--resume {path}: the file has no probe {', '.join(missing)} (written by an older "
+                                "version); run the case again")
             sim.probes.restore(f["probes/time"][:rows],
                                np.stack([f["probes"][n][:rows] for n in sim.probes.names], axis=1))
     except OSError as exc:
