@@ -100,12 +100,15 @@ def block_velocity(x, amplitude, seed=0):
     return v + 0.01 * amplitude * rng.normal(size=x.shape)
 
 
-def block_model(n, device):
-    """Steel block of about ``n`` particles, nx = 2 ny, spacing BLOCK_DX, all FREE."""
+def block_model(n, device, shuffle=False):
+    """Steel block of about ``n`` particles, nx = 2 ny, spacing BLOCK_DX, all FREE; in lattice
+    (column) order, or in a random order with ``shuffle`` (what a fluid reaches after mixing)."""
     ny = max(2, round(math.sqrt(n / 2)))
     nx = max(2, round(n / ny))
     X, Y = np.meshgrid((np.arange(nx) + 0.5) * BLOCK_DX, (np.arange(ny) + 0.5) * BLOCK_DX, indexing="ij")
     x = np.stack([X.ravel(), Y.ravel()], axis=1)
+    if shuffle:
+        x = x[np.random.default_rng(0).permutation(len(x))]
     k = len(x)
     return Model(x0=x, mass=np.full(k, STEEL.density * BLOCK_DX**2), material=np.zeros(k, np.int32),
                  kind=np.full(k, FREE, np.int32), v_prescribed=np.zeros((k, 2)), materials=[STEEL],
@@ -271,7 +274,7 @@ HEADER = (f"{'case':5s} {'variant':34s} {'N':>8s} {'steps':>7s} {'wall s':>7s} {
 
 def format_row(r) -> str:
     name = (r["variant"] + ("" if r.get("resolution") is None else f" H/dx={r['resolution']}")
-            + ("" if r.get("lanes", 1) == 1 else f" x{r['lanes']}"))
+            + ("" if r.get("lanes", 1) == 1 else f" x{r['lanes']}") + (" shuffled" if r.get("shuffled") else ""))
     return (f"{r['case']:5s} {name:34s} {r['n_particles']:8d} {r['steps']:7d} {r['wall_s']:7.3f} "
             f"{r['ns_per_particle_step']:10.3f} {r['steps_per_s']:9.0f} {r['ratio_to_baseline']:7.2f} "
             f"{r['floor_ns_per_particle_step']:9.4f} {r['time_over_floor']:8.1f}"
@@ -307,6 +310,7 @@ def parse_args(argv):
                    "before every evaluation)")
     p.add_argument("--lanes", type=int, nargs="+", default=[1], help="threads per particle in the pair loops; "
                    "one row per value (default 1)")
+    p.add_argument("--shuffle", action="store_true", help="block particles in random order (no spatial coherence)")
     p.add_argument("--json")
     args = p.parse_args(argv)
     if args.steps is not None and (args.steps < 2 or args.steps % 2):
@@ -331,13 +335,13 @@ def run_points(args, dev, bw, emit, out_of_time):
     for n, variants in points.items():
         if out_of_time(f"block baseline N={n}"):
             continue
-        model = block_model(n, dev)
-        base = emit(baseline_row("block", model, args, bw))
+        model = block_model(n, dev, args.shuffle)
+        base = emit(baseline_row("block", model, args, bw, shuffled=args.shuffle))
         for label in variants:
             for lanes in args.lanes:
                 if not out_of_time(f"block {label} N={n} lanes={lanes}"):
                     emit(solver_row("block", label, *block_solver(model, label, args.skin, lanes), args, bw,
-                                    base["ns_per_particle_step"]))
+                                    base["ns_per_particle_step"], shuffled=args.shuffle))
 
 
 def main(argv=None):
