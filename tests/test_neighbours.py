@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from helpers import block_model, lattice
-from warpsph.model import Wall
+from warpsph.model import FREE, PRESCRIBED, Wall
 from warpsph.neighbours import neighbour_lists
 from warpsph.schemes import get_scheme
 from warpsph.solver import Solver
@@ -86,3 +86,26 @@ def test_cooperative_pair_loops_give_the_serial_rates(device, scheme):
     got = _rates(Solver(model, get_scheme(*scheme), lanes=32), state)
     for a, b in zip(got, ref):
         assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max())
+
+
+@pytest.mark.parametrize("scheme", [("delta", "none"), ("riemann_sigma", "test2")])
+def test_fused_step_equals_rates_then_advance(device, scheme):
+    """The stepper advances inside the rates pass; the same step with stored rates and a
+    separate advance launch gives the same state (prescribed particles and a wall included)."""
+    dx = 0.01
+    x = lattice(10, 8, dx)
+    kind = np.where(x[:, 0] < 2 * dx, PRESCRIBED, FREE).astype(np.int32)
+    model = block_model(x, dx, device, kind=kind, walls=[Wall(point=(0.0, 0.0), normal=(0.0, 1.0))],
+                        ghost_capacity=40)
+    v = np.random.default_rng(8).normal(0.0, 0.5, x.shape)
+    out = {}
+    for fused in (True, False):
+        solver = Solver(model, get_scheme(*scheme), fused=fused)
+        a, b = model.state(v=v), model.state()
+        solver.set_dt(0.5 * solver.stable_dt(a))
+        for _ in range(3):
+            solver.step(a, b)
+            a, b = b, a
+        out[fused] = [getattr(a, k).numpy()[: len(x)] for k in ("u", "v", "e", "p", "S")]
+    for got, ref in zip(out[True], out[False]):
+        assert np.allclose(got, ref, rtol=1e-6, atol=1e-6 * np.abs(ref).max())

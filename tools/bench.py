@@ -36,9 +36,9 @@ counted for atomics, sort passes beyond one, or ghosts, which these cases do not
     rates   read the list, x, mass, rho, v, p, S, material (4), kind (4),
             grad_v (16), the scheme's grad_rho / grad_p / grad_sigma, L (16) for eq. 45 or
             the consistent momentum, K (24) with those under the quadratic fit
-            write drho (4), dv (8), dS (16), dp (4) if the pressure is integrated
-    advance read x0, u, v, e, S, rates, kind, material (+ p, dp if integrated; + the
-            midpoint v in the second half) ; write x, u, v, rho, e, p, S (52)
+    advance (fused into the rates pass: the rates stay in registers) read x0, u, e; in the
+            second half also the base v, S (and p if integrated), which in the first half
+            are the evaluated state's, already read; write x, u, v, rho, e, p, S (52)
 
 One step = 2 x (check + renorm + rates) + 2 advances. The list rebuild (lift, hash grid, list
 fill) is not counted: with the default skin these cases never rebuild while timed (each row
@@ -202,14 +202,13 @@ def evaluation_bytes(scheme, listed: float) -> dict:
     renorm_w = _bytes("L", "grad_v", *grads) + quad * SIZE["K"]
     rates_r = (_bytes("x", "mass", "rho", "v", "p", "S", "material", "kind", "grad_v", *grads)
                + uses_L * (SIZE["L"] + quad * SIZE["K"]))
-    rates_w = _bytes("drho", "dv", "dS") + scheme.stress_pressure * SIZE["dp"]
-    return {"check": 2 * SIZE["x"], "renorm": query + renorm_r + renorm_w, "rates": query + rates_r + rates_w}
+    return {"check": 2 * SIZE["x"], "renorm": query + renorm_r + renorm_w, "rates": query + rates_r}
 
 
 def advance_bytes(scheme, second: bool) -> int:
-    """Bytes per particle of one integration launch (``second``: reads the midpoint velocity too)."""
-    r = _bytes("x0", "u", "v", "e", "S", "drho", "dv", "dS", "kind", "material") + second * SIZE["v"]
-    r += scheme.stress_pressure * _bytes("p", "dp")
+    """Bytes per particle of the advance at the end of the rates pass (fused: the rates stay in
+    registers; ``second``: reads the base velocity besides the evaluated one)."""
+    r = _bytes("x0", "u", "e") + second * (_bytes("v", "S") + scheme.stress_pressure * SIZE["p"])
     return r + _bytes("x", "u", "v", "rho", "e", "p", "S")
 
 

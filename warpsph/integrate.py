@@ -9,7 +9,9 @@ The integrated variables are the displacement u and the density deviation e = rh
 (eq. 13), p = c0^2 rho0 e, except for solids under a stress-pressure scheme
 (Riemann-sigma), whose pressure is integrated from dp/dt.
 The time step is read from a one-element device array so a captured CUDA graph can be
-replayed with a new dt.
+replayed with a new dt. The update of one particle is a ``@wp.func`` (`advance_func`): the
+stepper calls it from the end of the rates pass (`interactions.py`, fused: the rates never
+reach memory); the kernel here applies it to stored rates.
 """
 
 from __future__ import annotations
@@ -21,48 +23,87 @@ import warp as wp
 from .model import PRESCRIBED, MaterialProps
 
 
+@wp.struct
+class Advance:
+    """One integration launch: ``out = base + factor dt rates``, the displacement rate being
+    ``v_eval`` (the velocity of the evaluated state)."""
+
+    x0: wp.array(dtype=wp.vec2)
+    u: wp.array(dtype=wp.vec2)
+    v: wp.array(dtype=wp.vec2)
+    e: wp.array(dtype=float)
+    p: wp.array(dtype=float)
+    S: wp.array(dtype=wp.mat22)
+    v_eval: wp.array(dtype=wp.vec2)
+    dt: wp.array(dtype=float)
+    factor: float
+    kind: wp.array(dtype=wp.int32)
+    v_prescribed: wp.array(dtype=wp.vec2)
+    material: wp.array(dtype=wp.int32)
+    materials: wp.array(dtype=MaterialProps)
+    x_out: wp.array(dtype=wp.vec2)
+    u_out: wp.array(dtype=wp.vec2)
+    v_out: wp.array(dtype=wp.vec2)
+    rho_out: wp.array(dtype=float)
+    e_out: wp.array(dtype=float)
+    p_out: wp.array(dtype=float)
+    S_out: wp.array(dtype=wp.mat22)
+
+
+def make_advance(model, base, v_eval, dt, factor, out) -> Advance:
+    a = Advance()
+    a.x0, a.u, a.v, a.e, a.p, a.S = model.x0, base.u, base.v, base.e, base.p, base.S
+    a.v_eval, a.dt, a.factor = v_eval, dt, float(factor)
+    a.kind, a.v_prescribed, a.material, a.materials = model.kind, model.v_prescribed, model.material, model.materials
+    a.x_out, a.u_out, a.v_out, a.rho_out = out.x, out.u, out.v, out.rho
+    a.e_out, a.p_out, a.S_out = out.e, out.p, out.S
+    return a
+
+
 @functools.cache
-def advance_kernel(stress_pressure: bool):
-    @wp.kernel(module="unique")
-    def advance(
-        x0: wp.array(dtype=wp.vec2), u: wp.array(dtype=wp.vec2), v: wp.array(dtype=wp.vec2),
-        e: wp.array(dtype=float), p: wp.array(dtype=float), S: wp.array(dtype=wp.mat22),
-        v_eval: wp.array(dtype=wp.vec2),
-        drho: wp.array(dtype=float), dv: wp.array(dtype=wp.vec2), dS: wp.array(dtype=wp.mat22),
-        dp: wp.array(dtype=float),
-        dt: wp.array(dtype=float), factor: float,
-        kind: wp.array(dtype=wp.int32), v_prescribed: wp.array(dtype=wp.vec2),
-        material: wp.array(dtype=wp.int32), materials: wp.array(dtype=MaterialProps),
-        x_out: wp.array(dtype=wp.vec2), u_out: wp.array(dtype=wp.vec2), v_out: wp.array(dtype=wp.vec2),
-        rho_out: wp.array(dtype=float), e_out: wp.array(dtype=float), p_out: wp.array(dtype=float), S_out: wp.array(dtype=wp.mat22),
-    ):
-        i = wp.tid()
-        c = dt[0] * factor
-        un = u[i]
-        if kind[i] == PRESCRIBED:
-            vp = v_prescribed[i]
+def advance_func(stress_pressure: bool):
+    """``advance(a, i, drho, dv, dS, dp)``: particle i of the launch ``a`` with its rates."""
+
+    @wp.func
+    def advance(a: Advance, i: int, drho: float, dv: wp.vec2, dS: wp.mat22, dp: float):
+        c = a.dt[0] * a.factor
+        un = a.u[i]
+        if a.kind[i] == PRESCRIBED:
+            vp = a.v_prescribed[i]
             un = un + c * vp
-            v_out[i] = vp
+            a.v_out[i] = vp
         else:
-            un = un + c * v_eval[i]
-            v_out[i] = v[i] + c * dv[i]
-        u_out[i] = un
-        x_out[i] = x0[i] + un
-        m = materials[material[i]]
-        en = e[i] + c * drho[i] / m.rho0
-        e_out[i] = en
-        rho_out[i] = m.rho0 * (1.0 + en)
-        S_out[i] = S[i] + c * dS[i]
+            un = un + c * a.v_eval[i]
+            a.v_out[i] = a.v[i] + c * dv
+        a.u_out[i] = un
+        a.x_out[i] = a.x0[i] + un
+        m = a.materials[a.material[i]]
+        en = a.e[i] + c * drho / m.rho0
+        a.e_out[i] = en
+        a.rho_out[i] = m.rho0 * (1.0 + en)
+        a.S_out[i] = a.S[i] + c * dS
         if wp.static(stress_pressure) and m.fluid == 0:
-            p_out[i] = p[i] + c * dp[i]
+            a.p_out[i] = a.p[i] + c * dp
         else:
-            p_out[i] = m.c0 * m.c0 * m.rho0 * en
+            a.p_out[i] = m.c0 * m.c0 * m.rho0 * en
 
     return advance
 
 
-def launch_advance(scheme, model, base, v_eval, rates, dt, factor, out):
+@functools.cache
+def advance_kernel(stress_pressure: bool):
+    step = advance_func(stress_pressure)
+
+    @wp.kernel(module="unique")
+    def advance(a: Advance, drho: wp.array(dtype=float), dv: wp.array(dtype=wp.vec2), dS: wp.array(dtype=wp.mat22),
+                dp: wp.array(dtype=float)):
+        i = wp.tid()
+        step(a, i, drho[i], dv[i], dS[i], dp[i])
+
+    return advance
+
+
+def launch_advance(scheme, model, adv: Advance, rates):
+    """Advance every real particle with the stored ``rates`` (the unfused form, `Solver.evaluate`)."""
     wp.launch(advance_kernel(scheme.stress_pressure), dim=model.n_real,
-              inputs=[model.x0, base.u, base.v, base.e, base.p, base.S, v_eval, rates.drho, rates.dv, rates.dS, rates.dp,
-                      dt, float(factor), model.kind, model.v_prescribed, model.material, model.materials],
-              outputs=[out.x, out.u, out.v, out.rho, out.e, out.p, out.S], device=model.device)
+              inputs=[adv, rates.drho, rates.dv, rates.dS, rates.dp], device=model.device)

@@ -17,6 +17,7 @@ import functools
 import warp as wp
 
 from .fields import Fields, PairParams
+from .integrate import Advance, advance_func
 from .model import FREE
 from .neighbours import lane_sum, launch_pairs
 from .smoothing import smoothing_funcs
@@ -24,8 +25,11 @@ from .stress import deviatoric_rate, volumetric_rate
 
 
 @functools.cache
-def rates_kernel(scheme, lanes: int = 1, dim: int = 2):
+def rates_kernel(scheme, lanes: int = 1, fused: bool = False, dim: int = 2):
+    """The rates pass; ``fused`` advances the particle with its rates (`integrate.advance_func`)
+    instead of storing them."""
     _, F = smoothing_funcs(dim)
+    advance = advance_func(scheme.stress_pressure)
     flux = scheme.flux
     faces = scheme.grad_v_from_faces
     consistent = scheme.consistent
@@ -42,6 +46,7 @@ def rates_kernel(scheme, lanes: int = 1, dim: int = 2):
         dv: wp.array(dtype=wp.vec2),
         dS: wp.array(dtype=wp.mat22),
         dp: wp.array(dtype=float),
+        adv: Advance,
     ):
         i, lane, stride = int(0), int(0), int(1)
         if wp.static(lanes > 1):
@@ -78,15 +83,24 @@ def rates_kernel(scheme, lanes: int = 1, dim: int = 2):
         m = f.materials[f.material[i]]
         if kind[i] == FREE:
             acc += body_force
-        drho[i] = acc_rho
-        dv[i] = acc
-        dS[i] = deviatoric_rate(gv, f.S[i], m.shear)
-        dp[i] = volumetric_rate(gv, m.bulk)
+        dS_i = deviatoric_rate(gv, f.S[i], m.shear)
+        dp_i = volumetric_rate(gv, m.bulk)
+        if wp.static(fused):
+            advance(adv, i, acc_rho, acc, dS_i, dp_i)
+        else:
+            drho[i] = acc_rho
+            dv[i] = acc
+            dS[i] = dS_i
+            dp[i] = dp_i
 
     return rates
 
 
-def launch_rates(scheme, nb, fields: Fields, prm: PairParams, kind, body_force, rates, n: int, device, lanes: int = 1):
-    launch_pairs(rates_kernel(scheme, lanes), n,
-                 [nb.count, nb.index, fields, prm, kind, wp.vec2(*body_force), rates.drho, rates.dv, rates.dS, rates.dp],
+def launch_rates(scheme, nb, fields: Fields, prm: PairParams, kind, body_force, rates, n: int, device, lanes: int = 1,
+                 adv: Advance | None = None):
+    """The rates pass over ``n`` real particles: into ``rates``, or, given ``adv``, straight into
+    the advanced state (fused)."""
+    launch_pairs(rates_kernel(scheme, lanes, adv is not None), n,
+                 [nb.count, nb.index, fields, prm, kind, wp.vec2(*body_force), rates.drho, rates.dv, rates.dS, rates.dp,
+                  adv if adv is not None else Advance()],
                  lanes, device)

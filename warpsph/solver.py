@@ -18,7 +18,7 @@ import warp as wp
 
 from .boundary import Ghosts
 from .fields import PairParams, make_fields, mat23, mat42
-from .integrate import launch_advance
+from .integrate import Advance, launch_advance, make_advance
 from .interactions import launch_rates
 from .model import Model, State
 from .neighbours import SKIN, Neighbours
@@ -53,7 +53,7 @@ class Rates:
 class Solver:
     def __init__(self, model: Model, scheme: Scheme, *, alpha: float = 0.5, delta: float = 0.1,
                  cfl: float = 0.3, bounds=None, use_graph: bool | None = None, skin: float = SKIN,
-                 lanes: int = 1):
+                 lanes: int = 1, fused: bool = True):
         self.model = model
         self.scheme = scheme
         self.cfl = float(cfl)
@@ -70,6 +70,8 @@ class Solver:
         self.prm.h, self.prm.radius = model.h, self.neighbours.radius
         self.prm.alpha, self.prm.delta = float(alpha), float(delta)
         self._fields = {}
+        self._advances = {}
+        self.fused = bool(fused)  #: advance inside the rates pass (see step)
         self.use_graph = d.is_cuda if use_graph is None else bool(use_graph and d.is_cuda)
         self._graphs = {}
         self.max_cl = max(m.cl for m in model.material_list)
@@ -97,7 +99,15 @@ class Solver:
             self._fields[key] = (state, make_fields(state, self.model, self.scratch))
         return self._fields[key][1]
 
-    def evaluate(self, state: State):
+    def _advance(self, base: State, evaluated: State, factor: float, out: State):
+        key = (id(base), id(evaluated), factor, id(out))
+        if key not in self._advances:
+            self._advances[key] = (base, evaluated, out, make_advance(self.model, base, evaluated.v, self.dt, factor, out))
+        return self._advances[key][3]
+
+    def evaluate(self, state: State, advance: Advance | None = None):
+        """The rates of ``state`` into ``self.rates``; or, given ``advance``, the advanced state
+        written straight from the rates pass (fused)."""
         m, nb = self.model, self.neighbours
         nb.check(state.x)
         wp.capture_if(nb.flag, on_true=self._rebuild, state=state)
@@ -105,14 +115,20 @@ class Solver:
         f = self.fields(state)
         launch_renormalise(self.scheme, nb, f, m.h, m.n_real, m.device, self.lanes)
         self.ghosts.mirror(f)
-        launch_rates(self.scheme, nb, f, self.prm, m.kind, m.body_force, self.rates, m.n_real, m.device, self.lanes)
+        launch_rates(self.scheme, nb, f, self.prm, m.kind, m.body_force, self.rates, m.n_real, m.device, self.lanes,
+                     advance)
 
     # -- time stepping ---------------------------------------------------------------
     def step(self, state_in: State, state_out: State):
-        self.evaluate(state_in)
-        launch_advance(self.scheme, self.model, state_in, state_in.v, self.rates, self.dt, 0.5, self.mid)
-        self.evaluate(self.mid)
-        launch_advance(self.scheme, self.model, state_in, self.mid.v, self.rates, self.dt, 1.0, state_out)
+        """One midpoint step; ``fused`` (default) advances inside the rates pass, else the rates
+        are stored and a separate launch advances."""
+        for evaluated, factor, out in ((state_in, 0.5, self.mid), (self.mid, 1.0, state_out)):
+            adv = self._advance(state_in, evaluated, factor, out)
+            if self.fused:
+                self.evaluate(evaluated, adv)
+            else:
+                self.evaluate(evaluated)
+                launch_advance(self.scheme, self.model, adv, self.rates)
 
     def set_dt(self, dt: float):
         self.dt.fill_(float(dt))
@@ -153,3 +169,4 @@ class Solver:
         wp.synchronize_device(self.model.device)
         for s in (s1, s2):
             self._fields.pop(id(s), None)
+        self._advances = {k: v for k, v in self._advances.items() if not {k[0], k[1], k[3]} & {id(s1), id(s2)}}
