@@ -74,6 +74,8 @@ class Solver:
         self.fused = bool(fused)  #: advance inside the rates pass (see step)
         self.use_graph = d.is_cuda if use_graph is None else bool(use_graph and d.is_cuda)
         self._graphs = {}
+        #: rebuild the list only when due; a graph without conditional nodes (CUDA < 12.4) rebuilds every evaluation
+        self._conditional = not self.use_graph or wp.is_conditional_graph_supported()
         self.max_cl = max(m.cl for m in model.material_list)
         if lanes < 1:
             raise ValueError(f"lanes must be >= 1, got {lanes}")
@@ -109,8 +111,11 @@ class Solver:
         """The rates of ``state`` into ``self.rates``; or, given ``advance``, the advanced state
         written straight from the rates pass (fused)."""
         m, nb = self.model, self.neighbours
-        nb.check(state.x)
-        wp.capture_if(nb.flag, on_true=self._rebuild, state=state)
+        if self._conditional:
+            nb.check(state.x)
+            wp.capture_if(nb.flag, on_true=self._rebuild, state=state)
+        else:
+            self._rebuild(state)
         self.ghosts.fill(state, self.scheme)
         f = self.fields(state)
         launch_renormalise(self.scheme, nb, f, m.h, m.n_real, m.device, self.lanes)
