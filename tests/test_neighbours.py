@@ -57,6 +57,19 @@ def test_list_with_skin_gives_the_rates_of_a_fresh_list(device, scheme):
         ref = _rates(fresh, state)
         for a, b in zip(got, ref):
             assert np.allclose(a, b, rtol=1e-6, atol=1e-6 * np.abs(b).max()), f"scale {scale}"
+    # the list after the rebuild: every point (ghosts included) within 2h + skin, sorted, brute force
+    nb = reused.neighbours
+    reused.evaluate(state)  # its own ghost slots again (the fresh solver filled its own into state)
+    pts = state.x.numpy().astype(np.float64)
+    live = np.concatenate([np.ones(len(x), bool), np.arange(model.n_total - len(x)) < reused.ghosts.count.numpy()[0]])
+    count, index = nb.count.numpy(), nb.index.numpy()
+    for i in range(len(x)):
+        d = np.linalg.norm(pts - pts[i], axis=1)
+        ref = np.flatnonzero(live & (d < nb.list_radius) & (np.arange(len(pts)) != i))
+        border = set(np.flatnonzero(np.abs(d - nb.list_radius) < 1e-6).tolist())
+        listed = index[: count[i], i]
+        assert np.all(np.diff(listed) > 0)
+        assert set(listed.tolist()) - border == set(ref.tolist()) - border, f"particle {i}"
 
 
 def test_list_overflow_is_reported(device):
