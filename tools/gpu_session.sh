@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
 # GPU session on the lent machine (see README, "GPU"), in phases that each fit one call:
+#   tools/gpu_session.sh quick     beam H/dx 20, 40 and the 1 M block, delta and Riemann-sigma + test1, lanes 1
+#                                  and 32, the same rows for bench_old/, then the CUDA neighbour tests
 #   tools/gpu_session.sh tests     CUDA-parametrised tests
 #   tools/gpu_session.sh bench     issue-7 benchmark: the skin list with lanes 1 and 32, every variant at 1 M
 #                                  and 4 M, rebuild-every-evaluation and shuffled rows; with bench_old/
@@ -12,6 +14,15 @@ export PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 B="python3 tools/bench.py --device cuda:0 --target-s 0.3"
 case "${1:-tests}" in
+quick)
+  $B --beam 20 40 --schemes delta riemann_sigma+test1 --lanes 1 32 --sizes 1000000 --budget-s 200 \
+    --json "$OUT/bench_quick.json" 2>&1 | tee "$OUT/bench_quick.txt"
+  if [ -d bench_old ]; then
+    (cd bench_old && PYTHONPATH=/tmp/site:$PWD $B --beam 20 40 --sizes 1000000 --schemes delta riemann_sigma+test1 \
+      --budget-s 60 --json "$OUT/bench_old.json" 2>&1 | tee "$OUT/bench_old.txt")
+  fi
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 120 python3 -m pytest -q -k cuda tests/test_neighbours.py 2>&1 | tail -5 \
+    | tee "$OUT/pytest_cuda_neighbours.txt" ;;
 tests)
   WARPSPH_TEST_DEVICES=cuda:0 python3 -m pytest -q -k cuda tests 2>&1 | tail -15 | tee "$OUT/pytest_cuda.txt" ;;
 bench)
