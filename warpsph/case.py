@@ -278,7 +278,7 @@ def validate(raw: dict, overrides: dict | None = None, path: Path | None = None,
                             f"choose one of {', '.join(MUSCL_OPTIONS[s['scheme']])}")
         if s["gradient"] == "quadratic" and s["scheme"] not in QUADRATIC_SCHEMES:
             problems.append(f"solver.gradient = 'quadratic' is available for scheme {' or '.join(QUADRATIC_SCHEMES)} "
-                            f"only (measured unstable with {s['scheme']!r}, docs/PHYSICS.md)")
+                            f"only (docs/PHYSICS.md)")
         if s["gradient"] == "quadratic" and s["cfl"] > QUADRATIC_MAX_CFL:
             problems.append(f"solver.cfl = {s['cfl']} is above {QUADRATIC_MAX_CFL}, the measured stability limit "
                             f"with solver.gradient = 'quadratic'")

@@ -3,9 +3,13 @@
 One skeleton for every scheme: the per-pair physics is the scheme's flux ``@wp.func``
 (`schemes.py`), inlined at kernel-build time through ``wp.static``. After the loop the
 stress rates follow from grad U: eq. 30 (computed in the renormalisation pass) for plain,
-delta and Riemann-p, or eq. 45 for Riemann-sigma. Eq. 45, sum_j 2 (U*_ij - U_i) (x) L_i grad
-W_ij V_j, is evaluated as the renormalised grad U plus sum_j 2 (U*_ij - (U_i + U_j)/2) (x)
-L_i grad W_ij V_j: the same sum (the mean part is the renormalised gradient). Under the
+delta and Riemann-p, or eq. 45 for Riemann-sigma. Eq. 45, sum_j 2 (U*_ij - U_i) (x) g_ij V_j
+with g_ij = L_i grad W_ij, is evaluated as the renormalised grad U plus sum_j 2 (U*_ij - (U_i +
+U_j)/2) (x) g_ij V_j: the same sum (the mean part is the renormalised gradient). Under the
+quadratic fit g_ij is that fit's pair weight S_i^-1 (grad W_ij - w K_i q(d_ij)) (`own_weight`),
+so the split still holds; with S_i^-1 grad W_ij instead (the weight without the K term) the
+correction over-reads the free-face bending strain rate by 24 % at H/dx = 6 (docs/PHYSICS.md).
+Under the
 consistent momentum option the continuity's central part is -rho_i tr(grad U_i), from the
 same gradient as the strain.
 """
@@ -18,6 +22,7 @@ import warp as wp
 
 from .fields import Fields, PairParams
 from .model import FREE
+from .renormalisation import own_weight
 from .smoothing import smoothing_funcs
 from .stress import deviatoric_rate, volumetric_rate
 
@@ -28,6 +33,7 @@ def rates_kernel(scheme, dim: int = 2):
     flux = scheme.flux
     faces = scheme.grad_v_from_faces
     consistent = scheme.consistent
+    weight = own_weight(scheme.gradient == "quadratic")
 
     @wp.kernel(module="unique")
     def rates(
@@ -44,6 +50,7 @@ def rates_kernel(scheme, dim: int = 2):
         i = wp.tid()
         xi = f.x[i]
         Li = f.L[i]
+        Ki = f.K[i]
         acc_rho = float(0.0)
         acc = wp.vec2()
         gv = f.grad_v[i]
@@ -58,7 +65,7 @@ def rates_kernel(scheme, dim: int = 2):
                 acc += fl.acc
                 if wp.static(faces):
                     if f.material[j] == f.material[i]:  # own body only (see renormalisation.py)
-                        gv += wp.outer(2.0 * fl.face_dv, Li * gW) * Vj
+                        gv += wp.outer(2.0 * fl.face_dv, wp.static(weight)(Li, Ki, x_ji, r, gW, prm.h)) * Vj
         if wp.static(consistent):
             acc_rho -= f.rho[i] * wp.trace(f.grad_v[i])
         m = f.materials[f.material[i]]

@@ -25,9 +25,13 @@ Schur complement,
 so the pair weight of the gradient becomes S^-1 (grad W_ij - w_ij K q(d_ij)) V_j. On a
 full, symmetric support B = 0, K = 0 and S = M: the interior stencil is unchanged. The pass
 stores S^-1 in ``L`` and K in ``K``, which the consistent momentum sum (`momentum.py`) needs.
-Only grad U (the strain rate) is fitted this way; measured on the beam (docs/PHYSICS.md), a
+Fitted this way: grad U (the strain rate) and, for Riemann-sigma, the stress gradients (its
+MUSCL slopes: the stress of a bent beam is quadratic across and along it, sigma_xy = tau (1 -
+4 eta^2/H^2), sigma_xx ~ x eta, and a linear-fit slope at a free face leaves a reconstructed
+jump that eq. 45 turns into a strain rate; docs/PHYSICS.md). Measured on the beam, a
 quadratic-fit density gradient in the delta term damps the beam (amplitude ratio 0.78 per
-period at H/dx = 6) and quadratic MUSCL slopes destabilise the Riemann schemes.
+period at H/dx = 6) and quadratic MUSCL velocity slopes destabilise Riemann-p, so those keep
+the linear fit (``grad_v_slope``).
 Q is regularised by 1e-4 tr(Q) (the quadratic part then fades out smoothly where the
 support is too sparse to fit it).
 
@@ -59,6 +63,7 @@ from .stress import sigma4
 EIG_FLOOR = 0.25  #: linear fit
 EIG_FLOOR_QUADRATIC = 0.02  #: Schur complement of the quadratic fit
 Q_REGULARISATION = 1.0e-4
+mat43 = wp.types.matrix(shape=(4, 3), dtype=float)
 
 
 @wp.func
@@ -75,6 +80,22 @@ def gradient_weight(L: wp.mat22, K: mat23, gW: wp.vec2, q: wp.vec3) -> wp.vec2:
     linear fit, where this is L_i grad_i W_ij (eq. 19).
     """
     return L * (gW - K * q)
+
+
+@functools.cache
+def own_weight(quadratic: bool):
+    """``weight(L_i, K_i, x_ji, r, gW, h)`` -> g_ij, the pair weight of particle i's
+    renormalised gradient (grad phi_i = sum_j (phi_j - phi_i) g_ij V_j): L_i gW for the linear
+    fit, S_i^-1 (gW - w K_i q(d_ij)) for the quadratic one (the K term compiled in only then)."""
+
+    @wp.func
+    def weight(L: wp.mat22, K: mat23, x_ji: wp.vec2, r: float, gW: wp.vec2, h: float) -> wp.vec2:
+        g = L * gW
+        if wp.static(quadratic):
+            g = gradient_weight(L, K, gW, (wp.length(gW) / r) * quadratic_terms(x_ji, h))
+        return g
+
+    return weight
 
 
 @wp.func
@@ -103,9 +124,10 @@ def guarded_inverse(M: wp.mat22, floor: float) -> wp.mat22:
 def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool, dim: int = 2):
     """Kernel factory: L_i (and K_i), grad U (always) and the gradients selected at build time.
 
-    With ``quadratic`` only grad U (the strain rate, eq. 30) comes from the quadratic fit;
-    the density, pressure and stress gradients (delta term, MUSCL slopes) keep the linear
-    fit of eq. 19-20, with which the delta term vanishes for linear fields.
+    With ``quadratic`` grad U (the strain rate, eq. 30) and the stress gradient (Riemann-sigma's
+    MUSCL slopes) come from the quadratic fit; the density and pressure gradients (delta term,
+    MUSCL slopes) and the velocity slopes keep the linear fit of eq. 19-20, with which the delta
+    term vanishes for linear fields.
     """
     _, F = smoothing_funcs(dim)
 
@@ -122,6 +144,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
         B = mat23()
         Q = wp.mat33()
         gv2 = mat23()
+        gs2 = mat43()
         si = sigma4(f.p[i], f.S[i])
         for j in wp.hash_grid_query(grid, wp.vec3(xi[0], xi[1], 0.0), radius):
             d = f.x[j] - xi
@@ -143,15 +166,19 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
                     B += wp.outer(d, w * q)
                     Q += wp.outer(q, w * q)
                     gv2 += wp.outer(dv, w * q)
+                    if wp.static(need_sigma):
+                        gs2 += wp.outer(sigma4(f.p[j], f.S[j]) - si, w * q)
         L_lin = guarded_inverse(M, EIG_FLOOR)
         Li = L_lin
+        Kt = wp.transpose(mat23())
         if wp.static(quadratic):
             reg = Q_REGULARISATION * wp.trace(Q) + 1.0e-30
             K = B * wp.inverse(Q + reg * wp.identity(n=3, dtype=float))
             Li = guarded_inverse(M - K * wp.transpose(B), EIG_FLOOR_QUADRATIC)
             f.K[i] = K
             f.grad_v_slope[i] = gv * L_lin
-            gv -= gv2 * wp.transpose(K)
+            Kt = wp.transpose(K)
+            gv -= gv2 * Kt
         f.L[i] = Li
         f.grad_v[i] = gv * Li
         if wp.static(need_rho):
@@ -160,6 +187,8 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
             f.grad_p[i] = L_lin * gp
         if wp.static(need_sigma):
             f.grad_sigma[i] = gs * L_lin
+            if wp.static(quadratic):
+                f.grad_sigma[i] = (gs - gs2 * Kt) * Li
 
     return renormalise
 

@@ -20,7 +20,7 @@ import warp as wp
 
 from .continuity import central_density_rate, delta_diffusion, interface_density_rate
 from .fields import Fields, PairFlux, PairParams
-from .renormalisation import gradient_weight, quadratic_terms
+from .renormalisation import own_weight
 from .momentum import (artificial_viscosity, central_stress_force, consistent_stress_force, interface_pressure_force,
                        interface_traction_force)
 from .riemann import muscl_scalar, muscl_vec2, muscl_vec4, solve_pressure, solve_stress
@@ -34,7 +34,7 @@ MUSCL_OPTIONS = {
 }
 GRADIENT_OPTIONS = ("linear", "quadratic")
 MOMENTUM_OPTIONS = ("paper", "consistent")
-QUADRATIC_SCHEMES = ("plain", "delta", "riemann_p")
+QUADRATIC_SCHEMES = ("plain", "delta", "riemann_p", "riemann_sigma")
 QUADRATIC_MAX_CFL = 0.2  #: measured stability limit of the quadratic fit with the midpoint stepper
 
 
@@ -70,14 +70,12 @@ def _pair_weights(quadratic: bool):
     Gradients are taken over a particle's own material (renormalisation.py), so the consistent
     sums apply to pairs of one material; the fluxes keep the paper's sums for mixed pairs."""
 
+    weight = own_weight(quadratic)
+
     @wp.func
     def weights(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, f: Fields, prm: PairParams) -> wp.mat22:
-        g_ij = f.L[i] * gW
-        g_ji = -(f.L[j] * gW)
-        if wp.static(quadratic):
-            wq = (wp.length(gW) / r) * quadratic_terms(x_ji, prm.h)
-            g_ij = gradient_weight(f.L[i], f.K[i], gW, wq)
-            g_ji = gradient_weight(f.L[j], f.K[j], -gW, wq)
+        g_ij = wp.static(weight)(f.L[i], f.K[i], x_ji, r, gW, prm.h)
+        g_ji = wp.static(weight)(f.L[j], f.K[j], x_ji, r, -gW, prm.h)  # q(d) is even in d
         return wp.mat22(g_ij[0], g_ij[1], g_ji[0], g_ji[1])
 
     return weights
@@ -227,8 +225,7 @@ def get_scheme(name: str, muscl: str = "none", gradient: str = "linear", momentu
     if momentum not in MOMENTUM_OPTIONS:
         raise ValueError(f"unknown momentum {momentum!r}; choose one of {', '.join(MOMENTUM_OPTIONS)}")
     if gradient == "quadratic" and name not in QUADRATIC_SCHEMES:
-        raise ValueError(f"gradient 'quadratic' is available for {' and '.join(QUADRATIC_SCHEMES)} only: with the "
-                         f"Riemann schemes it was measured unstable (docs/PHYSICS.md)")
+        raise ValueError(f"gradient 'quadratic' is available for {', '.join(QUADRATIC_SCHEMES)} only")
     c, q = momentum == "consistent", gradient == "quadratic"
     if name in ("plain", "delta"):
         return Scheme(name, muscl, _central_flux(name == "delta", c, q), name == "delta", False, False, False, False,
