@@ -44,12 +44,14 @@ def test_delta_beam_oscillates_near_thin_plate_period(tmp_path, device):
     assert np.all(np.isfinite(ke)) and ke.max() < 1.05 * ke[0]  # no energy growth beyond the initial KE
 
 
-@pytest.mark.parametrize("scheme,muscl", [("delta", "none"), ("riemann_p", "pu")])
+@pytest.mark.parametrize("scheme,muscl", [("delta", "none"), ("riemann_p", "pu"), ("riemann_sigma", "test1")])
 def test_consistent_quadratic_beam_within_three_percent(tmp_path, device, scheme, muscl):
     """The quadratic gradient fit with the energy-consistent sums and the ghost clamp
-    (docs/PHYSICS.md). Measured at H/dx = 6 (CPU): delta +1.89 %, riemann_p+pu +1.10 %, against
-    +21 % for the paper's sums with the same clamp and +6.6 % with the particle clamp; the 3 %
-    bound fails for either."""
+    (docs/PHYSICS.md). Measured at H/dx = 6 (CPU): delta +1.89 %, riemann_p+pu +1.10 %,
+    riemann_sigma+test1 +1.62 %, against +21 % for the paper's sums with the same clamp and +6.6 %
+    with the particle clamp; the 3 % bound fails for either. For riemann_sigma+test1 it also fails
+    with eq. 45's correction weighted by S^-1 grad W instead of the fit's pair weight (the run blows
+    up) or with linear-fit MUSCL stress slopes (-6.9 %), docs/BENCHMARKS.md section 1.2."""
     case, res, out = _run(tmp_path, device, **{"solver.scheme": scheme, "solver.muscl": muscl,
                                                "solver.gradient": "quadratic", "solver.momentum": "consistent",
                                                "solver.cfl": 0.2, "geometry.clamp": "ghosts", "time.end": 0.0095})
