@@ -9,6 +9,11 @@ pressure, and for the section the moment relaxation rate -(dM/dt)/M with M = sum
 Compare with c_l/H and with the beam's angular frequency 2 pi / 7.29 ms = 862 1/s.
 
     python tools/bending_relaxation.py [--resolution 6] [--variants riemann_p riemann_sigma ...]
+    python tools/bending_relaxation.py --shear     # tip-load stress (quadratic sigma_xx, sigma_xy) at rest
+    python tools/bending_relaxation.py --rate      # unstressed strip, bending velocity field: stress-rate ratio
+
+Variants are labels scheme[+muscl][:gradient,momentum], e.g. riemann_sigma+test1:quadratic,consistent.
+Numbers and their reading: docs/BENCHMARKS.md section 2.2.
 """
 
 from __future__ import annotations
