@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # GPU session on the lent machine (see README, "GPU"), in phases that each fit one call:
+#   tools/gpu_session.sh mini      the quick rows at H/dx 20 and 1 M only
 #   tools/gpu_session.sh quick     beam H/dx 20, 40 and the 1 M block, delta and Riemann-sigma + test1, lanes 1
 #                                  and 32, the same rows for bench_old/, then the CUDA neighbour tests
 #   tools/gpu_session.sh tests     CUDA-parametrised tests
@@ -14,6 +15,13 @@ export PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 B="python3 tools/bench.py --device cuda:0 --target-s 0.3"
 case "${1:-tests}" in
+mini)
+  $B --beam 20 --schemes delta riemann_sigma+test1 --lanes 1 32 --sizes 1000000 --budget-s 110 \
+    --json "$OUT/bench_mini.json" 2>&1 | tee "$OUT/bench_mini.txt"
+  if [ -d bench_old ]; then
+    (cd bench_old && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \
+      --budget-s 40 --json "$OUT/bench_old.json" 2>&1 | tee "$OUT/bench_old.txt")
+  fi ;;
 quick)
   $B --beam 20 40 --schemes delta riemann_sigma+test1 --lanes 1 32 --sizes 1000000 --budget-s 200 \
     --json "$OUT/bench_quick.json" 2>&1 | tee "$OUT/bench_quick.txt"
