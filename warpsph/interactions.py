@@ -54,12 +54,10 @@ def rates_kernel(scheme, lanes: int = 1, fused: bool = False, dim: int = 2):
         dp: wp.array(dtype=float),
         adv: Advance,
     ):
-        i, lane, stride = int(0), int(0), int(1)
+        i, lane = wp.tid()
+        stride = int(1)
         if wp.static(lanes > 1):
-            i, lane = wp.tid()
             stride = wp.block_dim()
-        else:
-            i = wp.tid()
         xi = f.x[i]
         Li = f.L[i]
         Ki = f.K[i]

@@ -90,13 +90,13 @@ def lane_sum(x: Any):
 
 
 def launch_pairs(kernel, n: int, inputs, lanes: int, device):
-    """Launch a pair-loop kernel over ``n`` particles: one thread each (``lanes`` = 1), or one
-    block of ``lanes`` threads each that walk the particle's list together (kernels built
-    with the same ``lanes``). On the CPU a block is one thread."""
+    """Launch a pair-loop kernel over ``n`` particles, thread index ``(i, lane)``: one thread
+    each (``lanes`` = 1, lane 0), or one block of ``lanes`` threads each that walk the particle's
+    list together (kernels built with the same ``lanes``). On the CPU a block is one thread."""
     if lanes > 1:
         wp.launch_tiled(kernel, dim=[n], inputs=inputs, block_dim=lanes, device=device)
     else:
-        wp.launch(kernel, dim=n, inputs=inputs, device=device)
+        wp.launch(kernel, dim=(n, 1), inputs=inputs, device=device)
 
 
 class Neighbours:

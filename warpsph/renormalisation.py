@@ -138,12 +138,10 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
     @wp.kernel(module="unique")
     def renormalise(count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32), f: Fields, h: float,
                     radius: float):
-        i, lane, stride = int(0), int(0), int(1)
+        i, lane = wp.tid()
+        stride = int(1)
         if wp.static(lanes > 1):
-            i, lane = wp.tid()
             stride = wp.block_dim()
-        else:
-            i = wp.tid()
         xi = f.x[i]
         vi = f.v[i]
         M = wp.mat22()
