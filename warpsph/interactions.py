@@ -9,9 +9,12 @@ U_j)/2) (x) g_ij V_j: the same sum (the mean part is the renormalised gradient).
 quadratic fit g_ij is that fit's pair weight S_i^-1 (grad W_ij - w K_i q(d_ij)) (`own_weight`),
 so the split still holds; with S_i^-1 grad W_ij instead (the weight without the K term) the
 correction over-reads the free-face bending strain rate by 24 % at H/dx = 6 (docs/PHYSICS.md).
-Under the
-consistent momentum option the continuity's central part is -rho_i tr(grad U_i), from the
-same gradient as the strain.
+Under the consistent momentum option the continuity's central part is -rho_i tr(grad U_i), from
+the same gradient as the strain.
+
+The loop walks the particle's neighbour list (`neighbours.py`), one thread per particle or, with
+``lanes`` > 1, a block of threads sharing the list. The stepper calls the fused form, which
+advances the particle with its rates (`integrate.advance_func`) instead of storing them.
 """
 
 from __future__ import annotations
