@@ -164,3 +164,9 @@ def test_wedge_summary_chart_references_and_solid_render(tmp_path, monkeypatch):
     with h5py.File(run) as f:
         n_solid, n = int(f.attrs["info.n_solid"]), int(f.attrs["n_particles"])
     assert len(load_frame(run, "S_yy", 1e-4, solid=True).x) == n_solid < n == len(load_frame(run, "S_yy", 1e-4).x)
+
+
+def test_quadratic_fit_is_refused_for_the_wedge():
+    with pytest.raises(warpsph.case.CaseError, match="not available for the wedge"):
+        warpsph.load_case(WEDGE, {"solver.gradient": "quadratic", "solver.cfl": 0.2})
+    warpsph.load_case(WEDGE, {"solver.momentum": "consistent"})  # the consistent sums alone stay allowed

@@ -89,6 +89,10 @@ def _check(d):
         problems.append("geometry.water_width is narrower than the wedge side")
     if g["thickness"] / g["resolution"] * 2 * (g["clamp_layers"] or 3) >= g["length"] / 2:
         problems.append("the supports cover more than half of the side: raise geometry.resolution")
+    if d["solver"]["gradient"] == "quadratic":
+        problems.append("solver.gradient = 'quadratic' is not available for the wedge: with water it was measured "
+                        "unstable (riemann_p + pu blows up at 0.18 ms, riemann_sigma + test1 at 2.0 ms, H/dx = 3; "
+                        "docs/BENCHMARKS.md section 5)")
     return problems
 
 
