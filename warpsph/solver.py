@@ -80,19 +80,14 @@ class Solver:
         if lanes < 1:
             raise ValueError(f"lanes must be >= 1, got {lanes}")
         self.lanes = int(lanes)  #: threads per particle in the pair loops (neighbours.launch_pairs)
-        self._allocate_list(model.state())
+        self._rebuild(model.state(), allocate=True)
 
-    def _allocate_list(self, like: State):
-        self.ghosts.find(like, self.neighbours.radius + 0.5 * self.neighbours.skin)
-        self.ghosts.fill(like, self.scheme)
-        self.neighbours.allocate(like.x)
-
-    def _rebuild(self, state: State):
-        """Ghost slots and neighbour list at the positions of ``state``."""
+    def _rebuild(self, state: State, allocate: bool = False):
+        """Ghost slots and neighbour list at the positions of ``state`` (``allocate``: also size the list)."""
         nb = self.neighbours
         self.ghosts.find(state, nb.radius + 0.5 * nb.skin)
         self.ghosts.fill(state, self.scheme)
-        nb.build(state.x)
+        (nb.allocate if allocate else nb.build)(state.x)
 
     # -- one evaluation of the rates --------------------------------------------------
     def fields(self, state: State):
