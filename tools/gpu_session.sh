@@ -3,6 +3,8 @@
 #   tools/gpu_session.sh mini      the quick rows at H/dx 20 and 1 M only
 #   tools/gpu_session.sh quick     beam H/dx 20, 40 and the 1 M block, delta and Riemann-sigma + test1, lanes 1
 #                                  and 32, the same rows for bench_old/, then the CUDA neighbour tests
+#                                  (bench_old/: `mkdir bench_old && git archive 6c28e00 warpsph tools cases |
+#                                  tar -x -C bench_old`, the hash-grid step, git-excluded, carried with `carry`)
 #   tools/gpu_session.sh tests     CUDA-parametrised tests
 #   tools/gpu_session.sh bench     issue-7 benchmark: the skin list with lanes 1 and 32, every variant at 1 M
 #                                  and 4 M, rebuild-every-evaluation and shuffled rows; with bench_old/
