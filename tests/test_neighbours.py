@@ -122,3 +122,23 @@ def test_fused_step_equals_rates_then_advance(device, scheme):
         out[fused] = [getattr(a, k).numpy()[: len(x)] for k in ("u", "v", "e", "p", "S")]
     for got, ref in zip(out[True], out[False]):
         assert np.allclose(got, ref, rtol=1e-6, atol=1e-6 * np.abs(ref).max())
+
+
+def test_graph_replay_with_conditional_rebuilds_equals_direct_steps(device):
+    """The captured double step (rebuild under wp.capture_if) replayed 200 times equals the same
+    steps launched directly, list rebuilds during the replay included. On the CPU Warp records
+    the capture (APIC) and replays the callback, so the path runs here too."""
+    dx = 0.01
+    x = lattice(12, 8, dx)
+    model = block_model(x, dx, device, walls=[Wall(point=(0.0, 0.0), normal=(0.0, 1.0))], ghost_capacity=40)
+    v = np.random.default_rng(1).normal(0.0, 200.0, x.shape)  # fast enough to rebuild during the run
+    out = {}
+    for graph in (False, True):
+        solver = Solver(model, get_scheme("riemann_sigma", "test1"))
+        solver.use_graph = graph
+        a, b = model.state(v=v), model.state()
+        solver.set_dt(0.3 * solver.stable_dt(a))
+        solver.advance(a, b, 400)
+        out[graph] = a.x.numpy()[: len(x)], solver.neighbours.rebuilds()
+    assert out[True][1] == out[False][1] >= 2  # the warm-up build and at least one during the run
+    assert np.allclose(out[True][0], out[False][0], rtol=0, atol=1e-7)
