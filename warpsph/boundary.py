@@ -110,7 +110,6 @@ def mirror_gradients(count: wp.array(dtype=wp.int32), source: wp.array(dtype=wp.
     T = wp.mat33(a * a, 2.0 * a * b, b * b, a * b, a * c + b * b, b * c, b * b, 2.0 * b * c, c * c)  # q(R d) = T q(d)
     f.L[k] = R * f.L[i] * R
     f.K[k] = R * f.K[i] * T
-    f.L[k] = R * f.L[i] * R
     f.grad_rho[k] = R * f.grad_rho[i]
     f.grad_p[k] = R * f.grad_p[i]
     if wall_no_slip[wall_of[g]] == 1:

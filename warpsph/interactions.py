@@ -23,7 +23,7 @@ import functools
 
 import warp as wp
 
-from .fields import Fields, PairParams
+from .fields import Fields, PairParams, mat23
 from .integrate import Advance, advance_func
 from .model import FREE
 from .neighbours import lane_sum, launch_pairs
@@ -63,7 +63,9 @@ def rates_kernel(scheme, lanes: int = 1, fused: bool = False, dim: int = 2):
             stride = wp.block_dim()
         xi = f.x[i]
         Li = f.L[i]
-        Ki = f.K[i]
+        Ki = mat23()  # the quadratic fit's K_i, read only under that fit
+        if wp.static(scheme.gradient == "quadratic"):
+            Ki = f.K[i]
         acc_rho = float(0.0)
         acc = wp.vec2()
         face = wp.mat22()
