@@ -9,7 +9,8 @@
 #   tools/gpu_session.sh bench     issue-7 benchmark: the skin list with lanes 1 and 32, every variant at 1 M
 #                                  and 4 M, rebuild-every-evaluation and shuffled rows; with bench_old/
 #                                  (a copy of an older checkout) the same rows for it
-#   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp (resumable table)
+#   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
+#                                  (default 40; resumable table)
 set -u
 OUT=${OUT:-out}
 mkdir -p "$OUT"
@@ -46,7 +47,7 @@ bench)
       --budget-s 60 --json "$OUT/bench_old.json" 2>&1 | tee "$OUT/bench_old.txt")
   fi ;;
 accuracy)
-  python3 tools/beam_accuracy.py --device cuda:0 --clamp ghosts --resolutions 10 20 40 \
-    --variants delta:quadratic,consistent riemann_p+pu:quadratic,consistent riemann_sigma+test1:linear,consistent \
+  python3 tools/beam_accuracy.py --device cuda:0 --clamp ghosts --resolutions ${RES:-40} \
+    --variants riemann_p+pu:quadratic,consistent riemann_sigma+test1:quadratic,consistent delta:quadratic,consistent \
     --table "$OUT/beam_accuracy_ghosts.jsonl" --runs /tmp/accuracy_runs 2>&1 | tee "$OUT/beam_accuracy_ghosts.txt" ;;
 esac
