@@ -142,3 +142,26 @@ def test_graph_replay_with_conditional_rebuilds_equals_direct_steps(device):
         out[graph] = a.x.numpy()[: len(x)], solver.neighbours.rebuilds()
     assert out[True][1] == out[False][1] >= 2  # the warm-up build and at least one during the run
     assert np.allclose(out[True][0], out[False][0], rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("graph", [False, True])
+def test_run_with_the_skin_list_equals_rebuilding_every_evaluation(device, graph):
+    """Particles fast enough to leave the list's skin: the run that rebuilds only when the
+    advance flags a displacement of skin/2 (and checks the host-written start state) equals,
+    to round-off, the run that rebuilds before every evaluation (skin 0, fresh lists). It fails
+    when the advance does not flag (stale lists lose pairs)."""
+    dx = 0.01
+    x = lattice(12, 8, dx)
+    model = block_model(x, dx, device)
+    v = np.random.default_rng(3).normal(0.0, 300.0, x.shape)
+    out = {}
+    for skin in (0.3, 0.0):
+        solver = Solver(model, get_scheme("delta"), skin=skin)
+        solver.use_graph = graph
+        a, b = model.state(v=v), model.state()
+        solver.set_dt(0.3 * solver.stable_dt(a))
+        for _ in range(3):  # separate advance calls: each starts from a state the host could have changed
+            solver.advance(a, b, 60)
+        out[skin] = a.x.numpy()[: len(x)], solver.neighbours.rebuilds()
+    assert 3 <= out[0.3][1] < out[0.0][1]
+    assert np.allclose(out[0.3][0], out[0.0][0], rtol=0, atol=1e-6 * dx)

@@ -28,7 +28,6 @@ Bytes-moved floor (per particle, float32; an honest lower bound: each array read
 pass that needs it and written once, neighbour data assumed served from cache, nothing
 counted for atomics, sort passes beyond one, or ghosts, which these cases do not have):
 
-    check   read x (8), x_ref (8)   (the skin test of the neighbour list)
     renorm  read the list count (4) and entries (4 per listed point), x (8), mass (4), rho (4), v (8),
             p (4) if grad p or grad sigma, S (16) if grad sigma
             write L (16), grad_v (16), K (24) if quadratic, grad_rho (8), grad_p (8),
@@ -36,11 +35,12 @@ counted for atomics, sort passes beyond one, or ghosts, which these cases do not
     rates   read the list, x, mass, rho, v, p, S, material (4), kind (4),
             grad_v (16), the scheme's grad_rho / grad_p / grad_sigma, L (16) for eq. 45 or
             the consistent momentum, K (24) with those under the quadratic fit
-    advance (fused into the rates pass: the rates stay in registers) read x0, u, e; in the
-            second half also the base v, S (and p if integrated), which in the first half
-            are the evaluated state's, already read; write x, u, v, rho, e, p, S (52)
+    advance (fused into the rates pass: the rates stay in registers) read x0, u, e, x_ref (8,
+            the neighbour list's skin test on the new positions); in the second half also
+            the base v, S (and p if integrated), which in the first half are the evaluated
+            state's, already read; write x, u, v, rho, e, p, S (52)
 
-One step = 2 x (check + renorm + rates) + 2 advances. The list rebuild (lift, hash grid, list
+One step = 2 x (renorm + rates) + 2 advances. The list rebuild (lift, hash grid, list
 fill) is not counted: with the default skin these cases never rebuild while timed (each row
 reports its rebuilds; ``--skin 0`` rebuilds before every evaluation). The baseline = grid
 build (read points, (cell, id) once to sort, sorted cells; write (cell, id), sorted (cell, id),
@@ -82,7 +82,7 @@ NOMINAL_BANDWIDTH = [("H100 PCIe", 2.0e12), ("H100 NVL", 3.9e12), ("H100", 3.35e
 # bytes per particle of each array (float32, int32)
 SIZE = {"x": 8, "u": 8, "v": 8, "e": 4, "p": 4, "S": 16, "rho": 4, "x0": 8, "mass": 4, "material": 4, "kind": 4,
         "points": 12, "pair": 8, "cell": 4, "id": 4, "L": 16, "K": 24, "grad_rho": 8, "grad_p": 8, "grad_v": 16,
-        "grad_sigma": 32, "drho": 4, "dv": 8, "dS": 16, "dp": 4}
+        "grad_sigma": 32, "drho": 4, "dv": 8, "dS": 16, "dp": 4, "x_ref": 8}
 
 _W, _ = smoothing_funcs(2)
 
@@ -202,13 +202,14 @@ def evaluation_bytes(scheme, listed: float) -> dict:
     renorm_w = _bytes("L", "grad_v", *grads) + quad * SIZE["K"]
     rates_r = (_bytes("x", "mass", "rho", "v", "p", "S", "material", "kind", "grad_v", *grads)
                + uses_L * (SIZE["L"] + quad * SIZE["K"]))
-    return {"check": 2 * SIZE["x"], "renorm": query + renorm_r + renorm_w, "rates": query + rates_r}
+    return {"renorm": query + renorm_r + renorm_w, "rates": query + rates_r}
 
 
 def advance_bytes(scheme, second: bool) -> int:
     """Bytes per particle of the advance at the end of the rates pass (fused: the rates stay in
-    registers; ``second``: reads the base velocity besides the evaluated one)."""
-    r = _bytes("x0", "u", "e") + second * (_bytes("v", "S") + scheme.stress_pressure * SIZE["p"])
+    registers; ``second``: reads the base velocity besides the evaluated one). It reads x_ref
+    for the list's skin test."""
+    r = _bytes("x0", "u", "e", "x_ref") + second * (_bytes("v", "S") + scheme.stress_pressure * SIZE["p"])
     return r + _bytes("x", "u", "v", "rho", "e", "p", "S")
 
 
@@ -255,9 +256,26 @@ def baseline_row(case, model, args, bw, **extra):
     return row(case, "baseline", n, reps, wall, baseline_bytes(cells_per_particle(nb, n)), bw, finite=finite, **extra)
 
 
+def kernel_times(solver, a, b, steps: int = 4) -> dict:
+    """Device time per step of each kernel [us], from ``steps`` steps launched directly (no graph;
+    CUDA activity timing): where the step's time goes, and, against the graph's step time, what
+    launching costs."""
+    graph, solver.use_graph = solver.use_graph, False
+    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+    solver.advance(a, b, steps)
+    results = wp.timing_end()
+    solver.use_graph = graph
+    out = {}
+    for r in results:
+        out[r.name] = out.get(r.name, 0.0) + 1e3 * r.elapsed / steps  # elapsed in ms
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+
 def solver_row(case, label, solver, a, b, args, bw, base_ns, **extra):
     n, nb = solver.model.n_real, solver.neighbours
     builds = nb.rebuilds()
+    if args.profile and solver.model.device.is_cuda:
+        extra["kernel_us_per_step"] = kernel_times(solver, a, b)
     steps, wall = measure(lambda k: solver.advance(a, b, k), solver.model.device, args.steps, args.target_s)
     finite = bool(np.isfinite(a.v.numpy()).all() and np.isfinite(a.S.numpy()).all())
     listed = float(nb.count.numpy().mean())
@@ -310,6 +328,8 @@ def parse_args(argv):
     p.add_argument("--lanes", type=int, nargs="+", default=[1], help="threads per particle in the pair loops; "
                    "one row per value (default 1)")
     p.add_argument("--shuffle", action="store_true", help="block particles in random order (no spatial coherence)")
+    p.add_argument("--profile", action="store_true", help="CUDA: also the device time of each kernel per step "
+                   "(direct launches; printed under the row, kept in the JSON)")
     p.add_argument("--json")
     args = p.parse_args(argv)
     if args.steps is not None and (args.steps < 2 or args.steps % 2):
@@ -358,6 +378,10 @@ def main(argv=None):
     def emit(r):
         out["rows"].append(r)
         print(format_row(r), flush=True)
+        if "kernel_us_per_step" in r:
+            k = r["kernel_us_per_step"]
+            print(f"      kernels {sum(k.values()):.1f} us/step (graph step {1e6 / r['steps_per_s']:.1f} us): "
+                  + ", ".join(f"{name} {us:.1f}" for name, us in k.items()), flush=True)
         if args.json:
             Path(args.json).write_text(json.dumps(out, indent=1))
         return r

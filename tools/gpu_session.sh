@@ -19,14 +19,14 @@ nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUT/gpu
 B="python3 tools/bench.py --device cuda:0 --target-s 0.3"
 case "${1:-tests}" in
 mini)
-  $B --beam 20 --schemes delta riemann_sigma+test1 --lanes 1 32 --sizes 1000000 --budget-s 110 \
+  $B --beam 20 --schemes delta riemann_sigma+test1 --lanes 1 32 --sizes 1000000 --budget-s 110 --profile \
     --json "$OUT/bench_mini.json" 2>&1 | tee "$OUT/bench_mini.txt"
   if [ -d bench_old ]; then
     (cd bench_old && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \
       --budget-s 40 --json "$OUT/bench_old.json" 2>&1 | tee "$OUT/bench_old.txt")
   fi ;;
 quick)
-  $B --beam 20 40 --schemes delta riemann_sigma+test1 --lanes 1 32 --sizes 1000000 --budget-s 200 \
+  $B --beam 20 40 --schemes delta riemann_sigma+test1 --lanes 1 32 --sizes 1000000 --budget-s 200 --profile \
     --json "$OUT/bench_quick.json" 2>&1 | tee "$OUT/bench_quick.txt"
   if [ -d bench_old ]; then
     (cd bench_old && PYTHONPATH=/tmp/site:$PWD $B --beam 20 40 --sizes 1000000 --schemes delta riemann_sigma+test1 \

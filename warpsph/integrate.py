@@ -12,6 +12,10 @@ The time step is read from a one-element device array so a captured CUDA graph c
 replayed with a new dt. The update of one particle is a ``@wp.func`` (`advance_func`): the
 stepper calls it from the end of the rates pass (`interactions.py`, fused: the rates never
 reach memory); the kernel here applies it to stored rates.
+
+The advance also does the neighbour list's displacement check on the positions it writes: it
+sets the list's rebuild flag when a particle has moved half the skin since the list was built
+(`neighbours.py`), so the evaluation of a state written here needs no check launch of its own.
 """
 
 from __future__ import annotations
@@ -48,15 +52,20 @@ class Advance:
     e_out: wp.array(dtype=float)
     p_out: wp.array(dtype=float)
     S_out: wp.array(dtype=wp.mat22)
+    x_ref: wp.array(dtype=wp.vec2)  #: positions at the neighbour list's last build [m]
+    limit2: float  #: (skin / 2)^2 [m^2]
+    flag: wp.array(dtype=wp.int32)  #: the list's rebuild flag, set when |x_out - x_ref|^2 >= limit2
 
 
-def make_advance(model, base, v_eval, dt, factor, out) -> Advance:
+def make_advance(model, base, v_eval, dt, factor, out, nb) -> Advance:
+    """The launch ``out = base + factor dt rates``; ``nb``: the neighbour list whose flag it sets."""
     a = Advance()
     a.x0, a.u, a.v, a.e, a.p, a.S = model.x0, base.u, base.v, base.e, base.p, base.S
     a.v_eval, a.dt, a.factor = v_eval, dt, float(factor)
     a.kind, a.v_prescribed, a.material, a.materials = model.kind, model.v_prescribed, model.material, model.materials
     a.x_out, a.u_out, a.v_out, a.rho_out = out.x, out.u, out.v, out.rho
     a.e_out, a.p_out, a.S_out = out.e, out.p, out.S
+    a.x_ref, a.limit2, a.flag = nb.x_ref, nb.limit2, nb.flag
     return a
 
 
@@ -76,7 +85,11 @@ def advance_func(stress_pressure: bool):
             un = un + c * a.v_eval[i]
             a.v_out[i] = a.v[i] + c * dv
         a.u_out[i] = un
-        a.x_out[i] = a.x0[i] + un
+        xn = a.x0[i] + un
+        a.x_out[i] = xn
+        d = xn - a.x_ref[i]
+        if wp.dot(d, d) >= a.limit2:
+            a.flag[0] = 1
         m = a.materials[a.material[i]]
         en = a.e[i] + c * drho / m.rho0
         a.e_out[i] = en

@@ -10,9 +10,11 @@ The pair loops do not query the grid: they walk a stored list of every point wit
 ``2h + skin`` of a real particle, built at some positions ``x_ref``. While no real particle
 has moved more than ``skin / 2`` from ``x_ref`` (ghosts move with their sources: the walls
 do not move), every pair closer than 2h is in the list, so the list serves many steps. The
-check runs on the device before every evaluation (`check`) and sets a flag; the rebuild runs
-under ``wp.capture_if`` (a conditional node of the step's CUDA graph), so the time loop stays
-free of host synchronisation. ``skin = 0`` rebuilds before every evaluation.
+check runs on the device and sets a flag: inside the time integrator's advance, on the
+positions it writes (`integrate.py`), and as a launch of its own (`check`) on a state the host
+wrote. The rebuild runs under ``wp.capture_if`` (a conditional node of the step's CUDA graph),
+so the time loop stays free of host synchronisation. ``skin = 0`` rebuilds before every
+evaluation.
 
 Each particle's list is sorted by neighbour index, and the pair loops skip the listed points
 beyond 2h. The sums therefore run over exactly the pairs within 2h in ascending index order,
@@ -114,6 +116,7 @@ class Neighbours:
         self.radius = SUPPORT * h  #: interaction radius 2h [m]
         self.skin = float(skin) * h  #: [m]
         self.list_radius = self.radius + self.skin
+        self.limit2 = 0.25 * self.skin ** 2  #: rebuild when a particle moved sqrt(limit2) = skin / 2 [m^2]
         self.device = device
         self.n_points, self.n_real = n_points, n_real
         extent = np.asarray(hi, float) - np.asarray(lo, float)
@@ -147,7 +150,7 @@ class Neighbours:
 
     def check(self, x: wp.array):
         """Set ``flag`` if a real particle of ``x`` moved ``skin / 2`` or more since the last build."""
-        wp.launch(_check_displacement, dim=self.n_real, inputs=[x, self.x_ref, 0.25 * self.skin ** 2, self.flag],
+        wp.launch(_check_displacement, dim=self.n_real, inputs=[x, self.x_ref, self.limit2, self.flag],
                   device=self.device)
 
     def build(self, x: wp.array):

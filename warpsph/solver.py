@@ -6,9 +6,11 @@ the double step ``a -> b -> a`` is captured once in a CUDA graph and replayed: t
 makes no allocation, host copy or synchronisation. The time step lives in a one-element
 device array that the host sets between replays (``set_dt``).
 
-Every evaluation first checks on the device whether a real particle moved half the
+Every evaluation starts from a device flag that says whether a real particle moved half the
 neighbour-list skin since the list was built; only then are the ghosts found again and the
-list rebuilt (``wp.capture_if``: a conditional node inside the graph; `neighbours.py`).
+list rebuilt (``wp.capture_if``: a conditional node inside the graph; `neighbours.py`). The
+advance that writes a state sets the flag for it (`integrate.py`); a state the host wrote gets
+a check launch first (the first evaluation of ``step`` and of ``advance``).
 """
 
 from __future__ import annotations
@@ -99,15 +101,18 @@ class Solver:
     def _advance(self, base: State, evaluated: State, factor: float, out: State):
         key = (id(base), id(evaluated), factor, id(out))
         if key not in self._advances:
-            self._advances[key] = (base, evaluated, out, make_advance(self.model, base, evaluated.v, self.dt, factor, out))
+            adv = make_advance(self.model, base, evaluated.v, self.dt, factor, out, self.neighbours)
+            self._advances[key] = (base, evaluated, out, adv)
         return self._advances[key][3]
 
-    def evaluate(self, state: State, advance: Advance | None = None):
+    def evaluate(self, state: State, advance: Advance | None = None, check: bool = True):
         """The rates of ``state`` into ``self.rates``; or, given ``advance``, the advanced state
-        written straight from the rates pass (fused)."""
+        written straight from the rates pass (fused). ``check=False``: the list's flag is already
+        up to date for ``state`` (an advance of this solver wrote it)."""
         m, nb = self.model, self.neighbours
         if self._conditional:
-            nb.check(state.x)
+            if check:
+                nb.check(state.x)
             wp.capture_if(nb.flag, on_true=self._rebuild, state=state)
         else:
             self._rebuild(state)
@@ -119,15 +124,17 @@ class Solver:
                      advance)
 
     # -- time stepping ---------------------------------------------------------------
-    def step(self, state_in: State, state_out: State):
+    def step(self, state_in: State, state_out: State, check: bool = True):
         """One midpoint step; ``fused`` (default) advances inside the rates pass, else the rates
-        are stored and a separate launch advances."""
+        are stored and a separate launch advances. ``check=False``: ``state_in`` was written by
+        this solver's previous step (its advance set the list's flag)."""
         for evaluated, factor, out in ((state_in, 0.5, self.mid), (self.mid, 1.0, state_out)):
             adv = self._advance(state_in, evaluated, factor, out)
+            first = evaluated is state_in
             if self.fused:
-                self.evaluate(evaluated, adv)
+                self.evaluate(evaluated, adv, check and first)
             else:
-                self.evaluate(evaluated)
+                self.evaluate(evaluated, check=check and first)
                 launch_advance(self.scheme, self.model, adv, self.rates)
 
     def set_dt(self, dt: float):
@@ -145,18 +152,19 @@ class Solver:
             raise ValueError("advance() takes an even number of steps")
         pairs = n_steps // 2
         if not self.use_graph:
-            for _ in range(pairs):
-                self.step(a, b)
-                self.step(b, a)
+            for k in range(pairs):
+                self.step(a, b, check=k == 0)
+                self.step(b, a, check=False)
             return
         key = (id(a), id(b))
         graph = self._graphs.get(key)
         if graph is None:
             self._warm_up(a)
             with wp.ScopedCapture(device=self.model.device) as cap:
-                self.step(a, b)
-                self.step(b, a)
+                self.step(a, b, check=False)
+                self.step(b, a, check=False)
             graph = self._graphs[key] = cap.graph
+        self.neighbours.check(a.x)  # the host may have written a since the last replay
         for _ in range(pairs):
             wp.capture_launch(graph)
 
