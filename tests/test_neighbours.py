@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import warp as wp
 
 from helpers import block_model, lattice
 from warpsph.model import FREE, PRESCRIBED, Wall
@@ -87,17 +88,29 @@ def test_list_overflow_is_reported(device):
 
 @pytest.mark.parametrize("scheme", [("delta", "none", "quadratic", "consistent"), ("riemann_sigma", "test1"),
                                     ("riemann_p", "pu")])
-def test_cooperative_pair_loops_give_the_serial_rates(device, scheme):
+def test_cooperative_pair_loops_give_the_serial_rates(device, scheme, monkeypatch):
     """Several threads per particle (tile reduction of their partial sums) = one thread per particle,
-    to round-off (on the CPU a block is one thread, so there the two are the same loop)."""
+    to round-off: the rates, and three fused steps (every lane advances the particle). On the CPU
+    the blocks run as 32 cooperative fibers (``wp.config.enable_cpu_blocks``; without it a CPU
+    block is one thread and the two would be the same loop)."""
+    monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
     dx = 0.01
     x = lattice(12, 8, dx) + np.random.default_rng(5).uniform(-0.1, 0.1, (96, 2)) * dx
     model = block_model(x, dx, device)
     v = np.random.default_rng(6).normal(0.0, 0.1, x.shape)
     state = model.state(v=v)
-    ref = _rates(Solver(model, get_scheme(*scheme)), state)
-    got = _rates(Solver(model, get_scheme(*scheme), lanes=32), state)
+    serial, coop = Solver(model, get_scheme(*scheme)), Solver(model, get_scheme(*scheme), lanes=32)
+    ref = _rates(serial, state)
+    got = _rates(coop, state)
     for a, b in zip(got, ref):
+        assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max())
+    out = []
+    for solver in (serial, coop):
+        a, b = model.state(v=v), model.state()
+        solver.set_dt(0.5 * serial.stable_dt(a))
+        solver.advance(a, b, 4)
+        out.append([getattr(a, k).numpy()[: len(x)] for k in ("u", "v", "S")])
+    for a, b in zip(out[1], out[0]):
         assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max())
 
 
