@@ -40,11 +40,12 @@ def test_rows_on_cpu(bench, tmp_path):
 
 
 def test_floor_counts(bench):
-    """The delta step's floor with 30 listed neighbours: 2 x (renorm 68 + 120 + rates 80 + 120)
-    + advances (28 + 52) + (52 + 52) bytes (the list: 4 B per entry, streamed by both pair loops; the
-    advance fused into the rates pass, with the list's skin test on x_ref)."""
+    """The delta step's floor with 30 listed neighbours: 2 x (renorm 84 + 124 + rates 76 + 124)
+    + advances (28 + 52) + (68 + 52) bytes (the list: 4 B per entry, streamed by both pair loops; the
+    40-byte state record read whole; the advance fused into the rates pass, with the list's skin
+    test on x_ref)."""
     delta = bench.step_passes(get_scheme("delta"), 30.0)
-    assert delta == {"renorm": 376, "rates": 400, "advance": 184}
+    assert delta == {"renorm": 416, "rates": 400, "advance": 200}
     richer = bench.step_passes(get_scheme("riemann_sigma", "test1"), 30.0)
     assert sum(richer.values()) > sum(delta.values())
     assert bench.baseline_bytes(0.0) == 40 + 4 + 12 + 4 + 4

@@ -28,17 +28,18 @@ Bytes-moved floor (per particle, float32; an honest lower bound: each array read
 pass that needs it and written once, neighbour data assumed served from cache, nothing
 counted for atomics, sort passes beyond one, or ghosts, which these cases do not have):
 
-    renorm  read the list count (4) and entries (4 per listed point), x (8), mass (4), rho (4), v (8),
-            p (4) if grad p or grad sigma, S (16) if grad sigma
+    renorm  read the list count (4) and entries (4 per listed point), the state record (40: x, v,
+            rho, p, S interleaved, `State`; read whole even where the pass needs only x, v and
+            rho), mass (4)
             write L (16), grad_v (16), K (24) if quadratic, grad_rho (8), grad_p (8),
             grad_sigma (32) where the scheme needs them
-    rates   read the list, x, mass, rho, v, p, S, material (4), kind (4),
+    rates   read the list, the state record, mass, material (4), kind (4),
             grad_v (16), the scheme's grad_rho / grad_p / grad_sigma, L (16) for eq. 45 or
             the consistent momentum, K (24) with those under the quadratic fit
     advance (fused into the rates pass: the rates stay in registers) read x0, u, e, x_ref (8,
             the neighbour list's skin test on the new positions); in the second half also
-            the base v, S (and p if integrated), which in the first half are the evaluated
-            state's, already read; write x, u, v, rho, e, p, S (52)
+            the base state's record for v, S and p (in the first half the base is the
+            evaluated state, already read); write the record, u and e (52)
 
 One step = 2 x (renorm + rates) + 2 advances. The list rebuild (lift, hash grid, list
 fill) is not counted: with the default skin these cases never rebuild while timed (each row
@@ -82,7 +83,8 @@ NOMINAL_BANDWIDTH = [("H100 PCIe", 2.0e12), ("H100 NVL", 3.9e12), ("H100", 3.35e
 # bytes per particle of each array (float32, int32)
 SIZE = {"x": 8, "u": 8, "v": 8, "e": 4, "p": 4, "S": 16, "rho": 4, "x0": 8, "mass": 4, "material": 4, "kind": 4,
         "points": 12, "pair": 8, "cell": 4, "id": 4, "L": 16, "K": 24, "grad_rho": 8, "grad_p": 8, "grad_v": 16,
-        "grad_sigma": 32, "drho": 4, "dv": 8, "dS": 16, "dp": 4, "x_ref": 8}
+        "grad_sigma": 32, "drho": 4, "dv": 8, "dS": 16, "dp": 4, "x_ref": 8,
+        "record": 40}  #: State.record: x, v, rho, p, S interleaved
 
 _W, _ = smoothing_funcs(2)
 
@@ -193,24 +195,23 @@ def evaluation_bytes(scheme, listed: float) -> dict:
     ``listed``: mean neighbour-list length; each pair loop streams the count and the list. The
     list rebuild (lift, grid, list) is not counted: in these cases it runs once."""
     quad = scheme.gradient == "quadratic"
-    need_p = scheme.need_grad_p or scheme.need_grad_sigma
     grads = [g for g, on in (("grad_rho", scheme.need_grad_rho), ("grad_p", scheme.need_grad_p),
                              ("grad_sigma", scheme.need_grad_sigma)) if on]
     uses_L = scheme.grad_v_from_faces or scheme.consistent
     query = SIZE["id"] * (1.0 + listed)
-    renorm_r = _bytes("x", "mass", "rho", "v") + need_p * SIZE["p"] + scheme.need_grad_sigma * SIZE["S"]
+    renorm_r = _bytes("record", "mass")
     renorm_w = _bytes("L", "grad_v", *grads) + quad * SIZE["K"]
-    rates_r = (_bytes("x", "mass", "rho", "v", "p", "S", "material", "kind", "grad_v", *grads)
+    rates_r = (_bytes("record", "mass", "material", "kind", "grad_v", *grads)
                + uses_L * (SIZE["L"] + quad * SIZE["K"]))
     return {"renorm": query + renorm_r + renorm_w, "rates": query + rates_r}
 
 
 def advance_bytes(scheme, second: bool) -> int:
     """Bytes per particle of the advance at the end of the rates pass (fused: the rates stay in
-    registers; ``second``: reads the base velocity besides the evaluated one). It reads x_ref
-    for the list's skin test."""
-    r = _bytes("x0", "u", "e", "x_ref") + second * (_bytes("v", "S") + scheme.stress_pressure * SIZE["p"])
-    return r + _bytes("x", "u", "v", "rho", "e", "p", "S")
+    registers; ``second``: reads the base state's record besides the evaluated one). It reads
+    x_ref for the list's skin test."""
+    r = _bytes("x0", "u", "e", "x_ref") + second * SIZE["record"]
+    return r + _bytes("record", "u", "e")
 
 
 def step_passes(scheme, listed: float) -> dict:

@@ -210,22 +210,33 @@ class State:
         e: density deviations rho/rho0 - 1 [-].
         p: pressures [Pa]; sigma = -p I + S.
         S: in-plane deviatoric stress [Pa], mat22; plane strain gives S_zz = -(S_xx + S_yy).
+        record: (n_total, 10) float32, the storage of x, v, rho, p and S.
+
+    Layout: the fields a pair loop reads of a neighbour (x, v, rho, p, S) are interleaved in one
+    40-byte record per particle (``record``; x, v, rho, p, S at byte offsets 0, 8, 16, 20, 24),
+    and the attributes are strided views of it. A neighbour's state then comes in two or three
+    cache sectors instead of five, one per array (docs/PERFORMANCE.md). ``u`` and ``e``, which
+    only the particle's own advance reads, are separate arrays.
     """
 
+    RECORD = (("x", wp.vec2, 0), ("v", wp.vec2, 2), ("rho", float, 4), ("p", float, 5), ("S", wp.mat22, 6))
+    RECORD_FLOATS = 10
+
     def __init__(self, n: int, device):
-        self.x = wp.zeros(n, dtype=wp.vec2, device=device)
+        self.record = wp.zeros((n, self.RECORD_FLOATS), dtype=float, device=device)
+        stride = 4 * self.RECORD_FLOATS
+        for name, dtype, offset in self.RECORD:
+            view = wp.array(ptr=self.record.ptr + 4 * offset, dtype=dtype, shape=(n,), strides=(stride,), device=device)
+            view._ref = self.record  # keeps the storage alive while a view (or a numpy view of it) lives, as Warp's slices do
+            setattr(self, name, view)
         self.u = wp.zeros(n, dtype=wp.vec2, device=device)
         self.e = wp.zeros(n, dtype=float, device=device)
-        self.v = wp.zeros(n, dtype=wp.vec2, device=device)
-        self.rho = wp.zeros(n, dtype=float, device=device)
-        self.p = wp.zeros(n, dtype=float, device=device)
-        self.S = wp.zeros(n, dtype=wp.mat22, device=device)
 
     def arrays(self):
         return (self.x, self.u, self.v, self.rho, self.e, self.p, self.S)
 
     def assign(self, other: "State"):
-        for a, b in zip(self.arrays(), other.arrays()):
+        for a, b in ((self.record, other.record), (self.u, other.u), (self.e, other.e)):
             wp.copy(a, b)
 
     def cauchy_stress(self, n: int | None = None) -> np.ndarray:
