@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
 # GPU session on the lent machine (see README, "GPU"), in phases that each fit one call:
+#   tools/gpu_session.sh essential one call for a scarce machine: mini, the CUDA neighbour tests, then the
+#                                  accuracy rows of the two Riemann variants (what $OUT holds comes back on a timeout)
 #   tools/gpu_session.sh mini      the quick rows at H/dx 20 and 1 M only
 #   tools/gpu_session.sh quick     beam H/dx 20, 40 and the 1 M block, delta and Riemann-sigma + test1, lanes 1
 #                                  and 32, the same rows for bench_old/, then the CUDA neighbour tests
@@ -12,12 +14,17 @@
 #   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
 #                                  (default 40; resumable table)
 set -u
-OUT=${OUT:-out}
+export OUT=${OUT:-out}
 mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 B="python3 tools/bench.py --device cuda:0 --target-s 0.3"
 case "${1:-tests}" in
+essential)
+  bash "$0" mini
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 90 python3 -m pytest -q -k cuda tests/test_neighbours.py 2>&1 | tail -5 \
+    | tee "$OUT/pytest_cuda_neighbours.txt"
+  VARIANTS="riemann_p+pu:quadratic,consistent riemann_sigma+test1:quadratic,consistent" bash "$0" accuracy ;;
 mini)
   $B --beam 20 --schemes delta riemann_sigma+test1 --lanes 1 32 --sizes 1000000 --budget-s 110 --profile \
     --json "$OUT/bench_mini.json" 2>&1 | tee "$OUT/bench_mini.txt"
@@ -48,6 +55,6 @@ bench)
   fi ;;
 accuracy)
   python3 tools/beam_accuracy.py --device cuda:0 --clamp ghosts --resolutions ${RES:-40} \
-    --variants riemann_p+pu:quadratic,consistent riemann_sigma+test1:quadratic,consistent delta:quadratic,consistent \
+    --variants ${VARIANTS:-riemann_p+pu:quadratic,consistent riemann_sigma+test1:quadratic,consistent delta:quadratic,consistent} \
     --table "$OUT/beam_accuracy_ghosts.jsonl" --runs /tmp/accuracy_runs 2>&1 | tee "$OUT/beam_accuracy_ghosts.txt" ;;
 esac
