@@ -89,8 +89,9 @@ def test_list_overflow_is_reported(device):
 @pytest.mark.parametrize("scheme", [("delta", "none", "quadratic", "consistent"), ("riemann_sigma", "test1"),
                                     ("riemann_p", "pu")])
 def test_cooperative_pair_loops_give_the_serial_rates(device, scheme, monkeypatch):
-    """Several threads per particle (tile reduction of their partial sums) = one thread per particle,
-    to round-off: the rates, and three fused steps (every lane advances the particle). On the CPU
+    """Several threads per particle (tile reduction of their partial sums, the list stored
+    particle-major) = one thread per particle, to round-off: the rates, and four fused steps
+    (every lane advances the particle). On the CPU
     the blocks run as 32 cooperative fibers (``wp.config.enable_cpu_blocks``; without it a CPU
     block is one thread and the two would be the same loop)."""
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
@@ -100,6 +101,8 @@ def test_cooperative_pair_loops_give_the_serial_rates(device, scheme, monkeypatc
     v = np.random.default_rng(6).normal(0.0, 0.1, x.shape)
     state = model.state(v=v)
     serial, coop = Solver(model, get_scheme(*scheme)), Solver(model, get_scheme(*scheme), lanes=32)
+    cap = coop.neighbours.capacity
+    assert coop.neighbours.index.strides == (4, 4 * cap)  # particle-major storage for the blocks
     ref = _rates(serial, state)
     got = _rates(coop, state)
     for a, b in zip(got, ref):

@@ -19,8 +19,11 @@ evaluation.
 Each particle's list is sorted by neighbour index, and the pair loops skip the listed points
 beyond 2h. The sums therefore run over exactly the pairs within 2h in ascending index order,
 whenever the list was built: results do not depend on the rebuild schedule (a resumed run
-equals an uninterrupted one bit for bit on the CPU). The list is stored neighbour-major,
-``index[k, i]``, so the threads of one warp read consecutive words.
+equals an uninterrupted one bit for bit on the CPU). Kernels index the list as ``index[k, i]``
+(k-th entry of particle i). Its storage follows the pair loops' threads: neighbour-major for
+one thread per particle, so the threads of a warp (consecutive i) read consecutive words, and
+particle-major when a block of threads walks one particle's list (``lanes`` > 1, consecutive k);
+then ``index`` is a strided view of that storage.
 """
 
 from __future__ import annotations
@@ -105,12 +108,14 @@ class Neighbours:
     """Verlet neighbour list over ``n_points`` points, ``n_real`` of them owning a list.
 
     Sized for a 2D domain with bounding box ``lo``..``hi`` [m]. Arrays: ``count`` (n_real,
-    int32) listed points per particle; ``index`` (capacity, n_real, int32) their indices;
+    int32) listed points per particle; ``index`` (capacity, n_real, int32) their indices, stored
+    particle-major (a strided view) with ``particle_major``;
     ``x_ref`` (n_real, vec2, m) the positions at the last build; ``flag`` (1, int32) 1 when a
     rebuild is due; ``builds`` (1, int32) rebuilds so far.
     """
 
-    def __init__(self, n_points: int, n_real: int, h: float, lo, hi, device, skin: float = SKIN):
+    def __init__(self, n_points: int, n_real: int, h: float, lo, hi, device, skin: float = SKIN,
+                 particle_major: bool = False):
         if skin < 0:
             raise ValueError(f"neighbour skin must be >= 0, got {skin}")
         self.radius = SUPPORT * h  #: interaction radius 2h [m]
@@ -119,6 +124,7 @@ class Neighbours:
         self.limit2 = 0.25 * self.skin ** 2  #: rebuild when a particle moved sqrt(limit2) = skin / 2 [m^2]
         self.device = device
         self.n_points, self.n_real = n_points, n_real
+        self.particle_major = bool(particle_major)  #: list storage (n_real, capacity) instead of (capacity, n_real)
         extent = np.asarray(hi, float) - np.asarray(lo, float)
         dims = [max(16, int(math.ceil(e / self.list_radius)) + 8) for e in extent]
         self.grid = wp.HashGrid(dims[0], dims[1], 1, device=device)
@@ -143,7 +149,13 @@ class Neighbours:
         self.build(x)
         need = int(self.needed.numpy()[0])
         cap = int(math.ceil(margin * need)) + 8
-        self.index = wp.zeros((cap, self.n_real), dtype=wp.int32, device=self.device)
+        if self.particle_major:
+            store = wp.zeros((self.n_real, cap), dtype=wp.int32, device=self.device)
+            self.index = wp.array(ptr=store.ptr, dtype=wp.int32, shape=(cap, self.n_real), strides=(4, 4 * cap),
+                                  device=self.device)
+            self.index._ref = store  # the view keeps its storage alive, as a Warp slice does
+        else:
+            self.index = wp.zeros((cap, self.n_real), dtype=wp.int32, device=self.device)
         self.needed.zero_()
         self.builds.zero_()
         self.flag.fill_(1)

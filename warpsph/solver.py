@@ -62,7 +62,9 @@ class Solver:
         d = model.device
         x0 = model.x0.numpy()
         lo, hi = (x0.min(axis=0), x0.max(axis=0)) if bounds is None else bounds
-        self.neighbours = nb = Neighbours(model.n_total, model.n_real, model.h, lo, hi, d, skin)
+        if lanes < 1:
+            raise ValueError(f"lanes must be >= 1, got {lanes}")
+        self.neighbours = nb = Neighbours(model.n_total, model.n_real, model.h, lo, hi, d, skin, particle_major=lanes > 1)
         self.ghosts = Ghosts(model, nb.park)
         self.scratch = Scratch(model.n_total, d, scheme.gradient == "quadratic")
         self.rates = Rates(model.n_total, d)
@@ -79,8 +81,6 @@ class Solver:
         #: rebuild the list only when due; a graph without conditional nodes (CUDA < 12.4) rebuilds every evaluation
         self._conditional = not self.use_graph or wp.is_conditional_graph_supported()
         self.max_cl = max(m.cl for m in model.material_list)
-        if lanes < 1:
-            raise ValueError(f"lanes must be >= 1, got {lanes}")
         self.lanes = int(lanes)  #: threads per particle in the pair loops (neighbours.launch_pairs)
         self._rebuild(model.state(), allocate=True)
 
