@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from .layout import strided_view
+
 # particle kinds
 FREE = 0  #: integrated normally
 PRESCRIBED = 1  #: position and velocity follow ``Model.v_prescribed``; rho and stress evolve
@@ -226,9 +228,7 @@ class State:
         self.record = wp.zeros((n, self.RECORD_FLOATS), dtype=float, device=device)
         stride = 4 * self.RECORD_FLOATS
         for name, dtype, offset in self.RECORD:
-            view = wp.array(ptr=self.record.ptr + 4 * offset, dtype=dtype, shape=(n,), strides=(stride,), device=device)
-            view._ref = self.record  # keeps the storage alive while a view (or a numpy view of it) lives, as Warp's slices do
-            setattr(self, name, view)
+            setattr(self, name, strided_view(self.record, 4 * offset, dtype, (n,), (stride,)))
         self.u = wp.zeros(n, dtype=wp.vec2, device=device)
         self.e = wp.zeros(n, dtype=float, device=device)
 

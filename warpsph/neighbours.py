@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from .layout import strided_view
 from .smoothing import SUPPORT
 
 SKIN = 0.3  #: default skin, in units of h (a particle may move 0.15 h between rebuilds)
@@ -151,9 +152,7 @@ class Neighbours:
         cap = int(math.ceil(margin * need)) + 8
         if self.particle_major:
             store = wp.zeros((self.n_real, cap), dtype=wp.int32, device=self.device)
-            self.index = wp.array(ptr=store.ptr, dtype=wp.int32, shape=(cap, self.n_real), strides=(4, 4 * cap),
-                                  device=self.device)
-            self.index._ref = store  # the view keeps its storage alive, as a Warp slice does
+            self.index = strided_view(store, 0, wp.int32, (cap, self.n_real), (4, 4 * cap))
         else:
             self.index = wp.zeros((cap, self.n_real), dtype=wp.int32, device=self.device)
         self.needed.zero_()
