@@ -25,6 +25,7 @@ import functools
 import warp as wp
 
 from .model import PRESCRIBED, MaterialProps
+from .neighbours import flag_if_moved
 
 
 @wp.struct
@@ -87,9 +88,7 @@ def advance_func(stress_pressure: bool):
         a.u_out[i] = un
         xn = a.x0[i] + un
         a.x_out[i] = xn
-        d = xn - a.x_ref[i]
-        if wp.dot(d, d) >= a.limit2:
-            a.flag[0] = 1
+        flag_if_moved(xn, a.x_ref[i], a.limit2, a.flag)
         m = a.materials[a.material[i]]
         en = a.e[i] + c * drho / m.rho0
         a.e_out[i] = en

@@ -70,13 +70,19 @@ def _fill_list(grid: wp.uint64, x: wp.array(dtype=wp.vec2), radius: float, self_
     count[i] = wp.min(n, cap)
 
 
+@wp.func
+def flag_if_moved(x: wp.vec2, x_ref: wp.vec2, limit2: float, flag: wp.array(dtype=wp.int32)):
+    """The skin test of one particle: set the rebuild flag if it moved sqrt(limit2) since the build."""
+    d = x - x_ref
+    if wp.dot(d, d) >= limit2:
+        flag[0] = 1
+
+
 @wp.kernel
 def _check_displacement(x: wp.array(dtype=wp.vec2), x_ref: wp.array(dtype=wp.vec2), limit2: float,
                         flag: wp.array(dtype=wp.int32)):
     i = wp.tid()
-    d = x[i] - x_ref[i]
-    if wp.dot(d, d) >= limit2:
-        flag[0] = 1
+    flag_if_moved(x[i], x_ref[i], limit2, flag)
 
 
 @wp.kernel
