@@ -88,6 +88,9 @@ COMMON = {
                      "delta-SPH density diffusion"),
         "cfl": Key(float, 0.3, lambda v: 0 < v <= 1.0, "in (0, 1]", "Courant number on c_l + |U|"),
         "h_over_dx": Key(float, 1.5, lambda v: 1.0 <= v <= 3.0, "in [1, 3]", "smoothing length / spacing"),
+        "particle_order": Key(str, "scene", lambda v: v in ("scene", "morton"), "scene or morton",
+                              "storage order: scene (the builder's lattice order) | morton (Z-order of the initial "
+                              "positions; docs/PERFORMANCE.md); outputs are in the scene's order either way"),
     },
     "run": {
         "max_energy_growth": Key(float, 100.0, _growth, "0 (off) or > 1",

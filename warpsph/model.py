@@ -125,6 +125,8 @@ class Model:
         walls: list of :class:`Wall`; the arrays ``wall_point``, ``wall_normal``,
             ``wall_velocity`` (vec2) and ``wall_no_slip`` (int32) mirror it.
         body_force: acceleration f [m/s^2] applied to free particles.
+        ids: host ``np.ndarray`` (n_real,): the scene's number of the particle stored in each slot
+            (``arange`` unless the model was :meth:`permuted`); outputs are written in that numbering.
     """
 
     def __init__(self, *, x0, mass, material, kind, v_prescribed, materials, dx, h,
@@ -167,6 +169,20 @@ class Model:
         self.kind_host = np.asarray(kind, np.int32)
         self.mass_host = np.asarray(mass, np.float64)
         self.material_host = np.asarray(material, np.int32)
+        self.ids = np.arange(self.n_real)
+
+    def permuted(self, order) -> "Model":
+        """The same model with real particle ``order[k]`` stored in slot ``k`` (ghost slots and
+        walls unchanged); each particle keeps its id."""
+        order = np.asarray(order)
+        if order.shape != (self.n_real,) or not np.array_equal(np.sort(order), np.arange(self.n_real)):
+            raise ValueError(f"permuted: order must be a permutation of range({self.n_real})")
+        m = Model(x0=self.x0.numpy()[order], mass=self.mass_host[order], material=self.material_host[order],
+                  kind=self.kind_host[order], v_prescribed=self.v_prescribed.numpy()[order], materials=self.material_list,
+                  dx=self.dx, h=self.h, walls=self.walls, ghost_capacity=self.ghost_capacity,
+                  body_force=self.body_force, device=self.device, dim=self.dim)
+        m.ids = self.ids[order]
+        return m
 
     @property
     def n_walls(self) -> int:

@@ -16,7 +16,9 @@ Contract (other tools rely on it):
   snapshot ``time`` attributes use the same clock;
 * ``/snapshots/<n>/`` with ``x`` (n, 2) m, ``u`` (n, 2) displacement m, ``v`` (n, 2) m/s, ``rho`` kg/m^3, ``p`` Pa,
   ``stress`` (n, 3, 3) the full Cauchy stress sigma = -p I + S (plane strain), ``kind``,
-  and attribute ``time``;
+  and attribute ``time``; particles in the scene's numbering, whatever the solver's storage order;
+* ``/storage_order`` (n,): the scene number of the particle in each storage slot of the solver
+  (``solver.particle_order``), for memory-locality studies (``tools/locality.py``);
 * ``/checkpoint/a``, ``/checkpoint/b``: restart data, see :mod:`warpsph.checkpoint`.
 
 Crash safety: the file is flushed after every write (snapshot, probe rows, checkpoint,
@@ -62,6 +64,7 @@ class Writer:
             a[f"info.{k}"] = v
         self.f.create_group("probes").attrs["time_origin"] = float(time_origin)
         self.f.create_group("snapshots")
+        self.f["storage_order"] = model.ids.astype(np.int32)
         self.f.flush()
 
     @classmethod
@@ -84,16 +87,16 @@ class Writer:
         return self
 
     def snapshot(self, state, time: float):
-        n = self.model.n_real
+        n, k = self.model.n_real, np.argsort(self.model.ids)  # k: the storage slot of each scene particle
         g = self.f["snapshots"].create_group(str(self.n_snap))
         g.attrs["time"] = float(time)
-        g["x"] = state.x.numpy()[:n]
-        g["u"] = state.u.numpy()[:n]
-        g["v"] = state.v.numpy()[:n]
-        g["rho"] = state.rho.numpy()[:n]
-        g["p"] = state.p.numpy()[:n]
-        g["stress"] = state.cauchy_stress(n).astype(np.float32)
-        g["kind"] = self.model.kind_host
+        g["x"] = state.x.numpy()[:n][k]
+        g["u"] = state.u.numpy()[:n][k]
+        g["v"] = state.v.numpy()[:n][k]
+        g["rho"] = state.rho.numpy()[:n][k]
+        g["p"] = state.p.numpy()[:n][k]
+        g["stress"] = state.cauchy_stress(n).astype(np.float32)[k]
+        g["kind"] = self.model.kind_host[k]
         self.n_snap += 1
         self.f.flush()
 

@@ -8,11 +8,12 @@ scene behind a mirror and only the water its probes can hear.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 
+from .layout import morton_order
 from .model import FREE, PRESCRIBED, Material, Model, Wall
 from .probes import Probe
 from .smoothing import SUPPORT
@@ -31,6 +32,16 @@ class Scene:
     bounds: tuple
     info: dict = field(default_factory=dict)
     time_origin: float = 0.0  #: simulated time [s] that the output clock calls 0 (time.end counts from it)
+
+    def reordered(self, order) -> "Scene":
+        """The scene with particle ``order[k]`` stored in slot ``k``: the model, the initial
+        velocities and the probes' particle indices follow (ids travel with the particles)."""
+        order = np.asarray(order)
+        model = self.model.permuted(order)
+        slot = np.empty(len(order), np.int64)
+        slot[order] = np.arange(len(order))
+        probes = [replace(p, indices=slot[p.indices].astype(np.int32)) if len(p.indices) else p for p in self.probes]
+        return Scene(model, self.velocity[order], probes, self.bounds, self.info, self.time_origin)
 
 
 @dataclass(frozen=True)
@@ -245,4 +256,9 @@ SCENES = {"beam": SceneType(_beam_schema(), _beam_check, build_beam, _beam_acous
 
 
 def build_scene(case, device) -> Scene:
-    return SCENES[case["case.scene"]].build(case, device)
+    """The case's scene, its particles stored in ``solver.particle_order``: ``scene`` (the builder's
+    order, column by column) or ``morton`` (Z-order of the initial positions on cells dx wide)."""
+    scene = SCENES[case["case.scene"]].build(case, device)
+    if case["solver.particle_order"] == "morton":
+        scene = scene.reordered(morton_order(scene.model.x0.numpy(), scene.model.dx))
+    return scene
