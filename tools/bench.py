@@ -10,7 +10,9 @@ What is timed
     Cases: a steel block (lattice dx = 1 mm, h = 1.5 dx, about N particles, nx : ny = 2 : 1,
     free surfaces, no ghosts) started with a smooth random velocity field (four random
     Fourier modes, rms 0.1 m/s, plus 1 % white noise) so that no rate is trivially zero;
-    and the beam case (tools/bench_beam.py) at H/dx = ``--beam``. Without ``--steps`` the
+    and the beam case (tools/bench_beam.py) at H/dx = ``--beam``. Particles are stored in
+    lattice order (column by column), as the scenes build them; ``--orders`` adds rows in
+    Z-order (morton) or random order (shuffled, block only). Without ``--steps`` the
     step count comes from a 2-step probe, scaled so each timing lasts ``--target-s``.
 
 Default plan (no ``--sizes``): every variant at N = 10 k and 1 M, the ``--full`` variants
@@ -62,6 +64,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from warpsph.layout import morton_order
 from warpsph.model import FREE, Material, Model, State
 from warpsph.neighbours import SKIN, Neighbours, lift_points
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, parse_variant
@@ -102,14 +105,20 @@ def block_velocity(x, amplitude, seed=0):
     return v + 0.01 * amplitude * rng.normal(size=x.shape)
 
 
-def block_model(n, device, shuffle=False):
-    """Steel block of about ``n`` particles, nx = 2 ny, spacing BLOCK_DX, all FREE; in lattice
-    (column) order, or in a random order with ``shuffle`` (what a fluid reaches after mixing)."""
+ORDERS = ("lattice", "morton", "shuffled")
+
+
+def block_model(n, device, order="lattice"):
+    """Steel block of about ``n`` particles, nx = 2 ny, spacing BLOCK_DX, all FREE, stored in
+    ``order``: ``lattice`` (column by column, as the scenes build theirs), ``morton`` (Z-order:
+    ``solver.particle_order = "morton"``) or ``shuffled`` (random: what a fluid reaches after mixing)."""
     ny = max(2, round(math.sqrt(n / 2)))
     nx = max(2, round(n / ny))
     X, Y = np.meshgrid((np.arange(nx) + 0.5) * BLOCK_DX, (np.arange(ny) + 0.5) * BLOCK_DX, indexing="ij")
     x = np.stack([X.ravel(), Y.ravel()], axis=1)
-    if shuffle:
+    if order == "morton":
+        x = x[morton_order(x, BLOCK_DX)]
+    elif order == "shuffled":
         x = x[np.random.default_rng(0).permutation(len(x))]
     k = len(x)
     return Model(x0=x, mass=np.full(k, STEEL.density * BLOCK_DX**2), material=np.zeros(k, np.int32),
@@ -292,7 +301,8 @@ HEADER = (f"{'case':5s} {'variant':34s} {'N':>8s} {'steps':>7s} {'wall s':>7s} {
 
 def format_row(r) -> str:
     name = (r["variant"] + ("" if r.get("resolution") is None else f" H/dx={r['resolution']}")
-            + ("" if r.get("lanes", 1) == 1 else f" x{r['lanes']}") + (" shuffled" if r.get("shuffled") else ""))
+            + ("" if r.get("lanes", 1) == 1 else f" x{r['lanes']}") + ("" if r.get("order", "lattice") == "lattice"
+                                                                        else " " + r["order"]))
     return (f"{r['case']:5s} {name:34s} {r['n_particles']:8d} {r['steps']:7d} {r['wall_s']:7.3f} "
             f"{r['ns_per_particle_step']:10.3f} {r['steps_per_s']:9.0f} {r['ratio_to_baseline']:7.2f} "
             f"{r['floor_ns_per_particle_step']:9.4f} {r['time_over_floor']:8.1f}"
@@ -328,7 +338,8 @@ def parse_args(argv):
                    "before every evaluation)")
     p.add_argument("--lanes", type=int, nargs="+", default=[1], help="threads per particle in the pair loops; "
                    "one row per value (default 1)")
-    p.add_argument("--shuffle", action="store_true", help="block particles in random order (no spatial coherence)")
+    p.add_argument("--orders", nargs="+", default=["lattice"], choices=ORDERS, help="particle storage orders, one row "
+                   "each: lattice (column by column, default), morton (Z-order), shuffled (random; block only)")
     p.add_argument("--profile", action="store_true", help="CUDA: also the device time of each kernel per step "
                    "(direct launches; printed under the row, kept in the JSON)")
     p.add_argument("--json")
@@ -341,27 +352,30 @@ def parse_args(argv):
 def run_points(args, dev, bw, emit, out_of_time):
     """Beam points (every variant per resolution), then block points per size, each after its baseline."""
     labels, points = plan(args)
+    beam_orders = [o for o in args.orders if o != "shuffled"]
     for res in args.beam:
-        model = None
-        for label in labels:
-            for lanes in args.lanes:
-                if out_of_time(f"beam {label} H/dx={res} lanes={lanes}"):
-                    continue
-                solver, a, b = beam_solver(res, label, dev, True, args.skin, lanes)
-                if model is None:
-                    model = solver.model
-                    base = emit(baseline_row("beam", model, args, bw, resolution=res))
-                emit(solver_row("beam", label, solver, a, b, args, bw, base["ns_per_particle_step"], resolution=res))
+        for order in beam_orders:
+            base = None
+            for label in labels:
+                for lanes in args.lanes:
+                    if out_of_time(f"beam {label} H/dx={res} {order} lanes={lanes}"):
+                        continue
+                    solver, a, b = beam_solver(res, label, dev, True, args.skin, lanes, order)
+                    if base is None:
+                        base = emit(baseline_row("beam", solver.model, args, bw, resolution=res, order=order))
+                    emit(solver_row("beam", label, solver, a, b, args, bw, base["ns_per_particle_step"],
+                                    resolution=res, order=order))
     for n, variants in points.items():
-        if out_of_time(f"block baseline N={n}"):
-            continue
-        model = block_model(n, dev, args.shuffle)
-        base = emit(baseline_row("block", model, args, bw, shuffled=args.shuffle))
-        for label in variants:
-            for lanes in args.lanes:
-                if not out_of_time(f"block {label} N={n} lanes={lanes}"):
-                    emit(solver_row("block", label, *block_solver(model, label, args.skin, lanes), args, bw,
-                                    base["ns_per_particle_step"], shuffled=args.shuffle))
+        for order in args.orders:
+            if out_of_time(f"block baseline N={n} {order}"):
+                continue
+            model = block_model(n, dev, order)
+            base = emit(baseline_row("block", model, args, bw, order=order))
+            for label in variants:
+                for lanes in args.lanes:
+                    if not out_of_time(f"block {label} N={n} {order} lanes={lanes}"):
+                        emit(solver_row("block", label, *block_solver(model, label, args.skin, lanes), args, bw,
+                                        base["ns_per_particle_step"], order=order))
 
 
 def main(argv=None):

@@ -28,15 +28,17 @@ from benchlib import device_name, measure, variant_scheme
 BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
 
 
-def beam_solver(resolution, label, device, use_graph, skin=SKIN, lanes=1):
-    """(solver, a, b) for the beam case at H/dx = ``resolution`` with variant ``label``.
+def beam_solver(resolution, label, device, use_graph, skin=SKIN, lanes=1, order="lattice"):
+    """(solver, a, b) for the beam case at H/dx = ``resolution`` with variant ``label``, its
+    particles stored in ``order``: lattice (the scene builder's, the default) or morton (Z-order).
 
     ``a`` holds the initial state (first-mode velocity), ``b`` is the swap state; dt is the
     acoustic CFL limit. The quadratic fit runs at its stability limit cfl = 0.2.
     """
     scheme, muscl, gradient, momentum = parse_variant(label)
     o = {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl,
-         "solver.gradient": gradient, "solver.momentum": momentum}
+         "solver.gradient": gradient, "solver.momentum": momentum,
+         "solver.particle_order": {"morton": "morton", "lattice": "scene"}[order]}
     if gradient == "quadratic":
         o["solver.cfl"] = QUADRATIC_MAX_CFL
     case = warpsph.load_case(BEAM, o)

@@ -2,14 +2,16 @@
 # GPU session on the lent machine (see README, "GPU"), in phases that each fit one call:
 #   tools/gpu_session.sh essential one call for a scarce machine: mini, the CUDA neighbour tests, then the
 #                                  accuracy rows of the two Riemann variants (what $OUT holds comes back on a timeout)
+#                                  and the particle-order rows (order)
 #   tools/gpu_session.sh mini      the quick rows at H/dx 20 and 1 M only
+#   tools/gpu_session.sh order     lattice against Z-order (solver.particle_order = "morton") at H/dx 20 and 1 M
 #   tools/gpu_session.sh quick     beam H/dx 20, 40 and the 1 M block, delta and Riemann-sigma + test1, lanes 1
 #                                  and 32, the same rows for bench_old/, then the CUDA neighbour tests
 #                                  (bench_old/: `mkdir bench_old && git archive 6c28e00 warpsph tools cases |
 #                                  tar -x -C bench_old`, the hash-grid step, git-excluded, carried with `carry`)
 #   tools/gpu_session.sh tests     CUDA-parametrised tests
 #   tools/gpu_session.sh bench     issue-7 benchmark: the skin list with lanes 1 and 32, every variant at 1 M
-#                                  and 4 M, rebuild-every-evaluation and shuffled rows; with bench_old/
+#                                  and 4 M, rebuild-every-evaluation and random-order rows; with bench_old/
 #                                  (a copy of an older checkout) the same rows for it
 #   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
 #                                  (default 40; resumable table)
@@ -22,9 +24,13 @@ B="python3 tools/bench.py --device cuda:0 --target-s 0.3"
 case "${1:-tests}" in
 essential)
   bash "$0" mini
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 90 python3 -m pytest -q -k cuda tests/test_neighbours.py 2>&1 | tail -5 \
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 90 python3 -m pytest -q -k cuda tests/test_neighbours.py tests/test_ordering.py 2>&1 | tail -5 \
     | tee "$OUT/pytest_cuda_neighbours.txt"
-  VARIANTS="riemann_p+pu:quadratic,consistent riemann_sigma+test1:quadratic,consistent" bash "$0" accuracy ;;
+  VARIANTS="riemann_p+pu:quadratic,consistent riemann_sigma+test1:quadratic,consistent" bash "$0" accuracy
+  bash "$0" order ;;
+order)
+  $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --orders lattice morton --budget-s 60 \
+    --json "$OUT/bench_order.json" 2>&1 | tee "$OUT/bench_order.txt" ;;
 mini)
   $B --beam 20 --schemes delta riemann_sigma+test1 --lanes 1 32 --sizes 1000000 --budget-s 110 --profile \
     --json "$OUT/bench_mini.json" 2>&1 | tee "$OUT/bench_mini.txt"
@@ -48,7 +54,7 @@ bench)
     --budget-s 170 --json "$OUT/bench_small.json" 2>&1 | tee "$OUT/bench_small.txt"
   $B --beam --sizes 1000000 --full-sizes 4000000 --budget-s 150 --json "$OUT/bench_large.json" 2>&1 | tee "$OUT/bench_large.txt"
   $B --beam 20 --sizes 1000000 --schemes delta --skin 0 --budget-s 40 --json "$OUT/bench_skin0.json" 2>&1 | tee "$OUT/bench_skin0.txt"
-  $B --beam --sizes 1000000 --schemes delta --shuffle --budget-s 40 --json "$OUT/bench_shuffled.json" 2>&1 | tee "$OUT/bench_shuffled.txt"
+  $B --beam --sizes 1000000 --schemes delta --orders shuffled --budget-s 40 --json "$OUT/bench_shuffled.json" 2>&1 | tee "$OUT/bench_shuffled.txt"
   if [ -d bench_old ]; then
     (cd bench_old && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 10000 1000000 --schemes delta riemann_sigma+test1 \
       --budget-s 60 --json "$OUT/bench_old.json" 2>&1 | tee "$OUT/bench_old.txt")

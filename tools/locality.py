@@ -3,7 +3,8 @@
 
     python tools/locality.py out/wedge.h5 [--shuffled]
 
-For every group of 32 consecutive particles (one GPU warp in the pair loops) it counts the
+For every group of 32 consecutive particles in the solver's storage order (``/storage_order``,
+``solver.particle_order``; one GPU warp in the pair loops) it counts the
 distinct 32-byte sectors of a float32 array (8 consecutive particles each) that hold the group's
 neighbours within 2h, and prints the mean per snapshot. Lattice order gives a few tens; a state
 in random order several hundred. ``--shuffled`` also prints the first snapshot in random order,
@@ -54,10 +55,12 @@ def main(argv=None):
         if not snaps:
             print("no snapshots in", a.run, file=sys.stderr)
             return 1
+        # snapshots are in the scene's numbering; the solver stores particle storage_order[k] in slot k
+        slot = f["storage_order"][:] if "storage_order" in f else slice(None)
         print(f"{'snapshot':>8s} {'time ms':>8s} {'N':>7s} {'sectors per warp':>17s}")
         for s in snaps:
             g = f["snapshots"][s]
-            x = g["x"][:]
+            x = g["x"][:][slot]
             print(f"{s:>8s} {1e3 * float(g.attrs.get('time', np.nan)):8.3f} {len(x):7d} {sectors_per_warp(x, radius):17.1f}")
         if a.shuffled:
             x = f["snapshots"][snaps[0]]["x"][:]
