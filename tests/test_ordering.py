@@ -116,3 +116,34 @@ def test_run_in_z_order_equals_the_run_in_scene_order(tmp_path):
         for name in ("tip_deflection", "root_moment", "kinetic_energy", "strain_energy"):
             a, b = s["probes"][name][:], z["probes"][name][:]
             assert np.allclose(b, a, rtol=0, atol=1e-4 * np.abs(a).max()), name
+
+
+def test_z_order_run_resumes_bit_for_bit(tmp_path):
+    """Checkpoints hold the state in storage order; the resumed build must store it alike."""
+    whole, split = tmp_path / "whole.h5", tmp_path / "split.h5"
+    extra = {"time.snapshot_interval": 2e-4, "time.checkpoint_interval": 1e-4}
+    warpsph.run(_beam_case("morton", **{"time.end": 4e-4, **extra}), device="cpu", out=whole, log=lambda m: None)
+    warpsph.run(_beam_case("morton", **{"time.end": 2e-4, **extra}), device="cpu", out=split, log=lambda m: None)
+    assert warpsph.resume(split, overrides={"time.end": 4e-4}, log=lambda m: None).status == "ok"
+    with h5py.File(whole, "r") as a, h5py.File(split, "r") as b:
+        assert sorted(a["snapshots"]) == sorted(b["snapshots"])
+        for snap in a["snapshots"]:
+            for f in ("x", "v", "stress"):
+                np.testing.assert_array_equal(a["snapshots"][snap][f][:], b["snapshots"][snap][f][:], err_msg=f"{snap}/{f}")
+        np.testing.assert_array_equal(a["probes/tip_deflection"][:], b["probes/tip_deflection"][:])
+
+
+def test_guard_names_particles_by_id():
+    """A diagnostic names the particle as the snapshots do, not by its storage slot."""
+    from warpsph.guard import Guard
+
+    x = lattice(6, 4, 0.01)
+    order = np.random.default_rng(4).permutation(len(x))
+    model = block_model(x, 0.01, "cpu").permuted(order)
+    guard = Guard(model, (x.min(axis=0), x.max(axis=0)), 0.03, max_energy_growth=100.0)
+    state = model.state(v=np.full((len(x), 2), 0.1))
+    v = state.v.numpy()
+    v[3] = np.nan
+    state.v.assign(v)
+    guard.scan(state, 7, 1.5e-3)
+    assert order[3] != 3 and f"1 particle(s), indices {order[3]}" in guard.check()

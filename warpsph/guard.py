@@ -147,7 +147,7 @@ class Guard:
                 lines.append(f"{WHAT[name]} {where}: {e:.4g} J/m > {self.growth:g} x the early maximum {ref:.4g} J/m "
                              "(run.max_energy_growth)")
                 continue
-            shown = ", ".join(str(i) for i in sorted(idx[c][idx[c] >= 0]))
+            shown = ", ".join(str(i) for i in sorted(self.model.ids[idx[c][idx[c] >= 0]]))  # the snapshots' numbering
             more = " ..." if count[c] > N_INDICES else ""
             box = (f" [{self.lo[0]:.4g}, {self.hi[0]:.4g}] x [{self.lo[1]:.4g}, {self.hi[1]:.4g}] m"
                    if name == "domain" else "")

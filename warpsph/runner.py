@@ -307,6 +307,15 @@ def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, 
         writer.probes(probes)
         if status == "ok":
             writer.snapshot(a, pr.time)
+            # an end on the output schedule counts as that output, so a resume with a later
+            # time.end continues exactly as an uninterrupted run (no second snapshot, same dt)
+            on_schedule = False
+            if pr.time >= pr.next_snapshot * (1 - 1e-9):
+                pr.next_snapshot, on_schedule = pr.next_snapshot + snap_every, True
+            if pr.time >= pr.next_checkpoint * (1 - 1e-9):
+                pr.next_checkpoint, on_schedule = pr.next_checkpoint + ckpt_every, True
+            if on_schedule and dt_fixed == 0:
+                pr.dt_cfl = solver.stable_dt(a)
             save_checkpoint()
         else:
             log(f"warpsph: {status}")
