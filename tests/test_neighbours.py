@@ -79,11 +79,12 @@ def test_list_overflow_is_reported(device):
     model = block_model(x, dx, device)
     solver = Solver(model, get_scheme("delta"))
     state = model.state()
-    assert solver.neighbours.overflow() == 0
-    y = x.mean(axis=0) + 0.3 * (x - x.mean(axis=0))  # ten times the density: more neighbours than the capacity
+    assert solver.neighbours.overflow() is None
+    y = x.mean(axis=0) + 0.3 * (x - x.mean(axis=0))  # ten times the density: fuller cells and longer lists
     state.x.assign(np.concatenate([y, np.zeros((model.n_total - len(y), 2))]).astype(np.float32))
     solver.evaluate(state)
-    assert solver.neighbours.overflow() > 0
+    lost = solver.neighbours.overflow()
+    assert lost is not None and "capacity" in lost and "clumping" in lost
 
 
 @pytest.mark.parametrize("scheme", [("delta", "none", "quadratic", "consistent"), ("riemann_sigma", "test1"),

@@ -66,7 +66,7 @@ import warp as wp
 
 from warpsph.layout import morton_order
 from warpsph.model import FREE, Material, Model, State
-from warpsph.neighbours import SKIN, Neighbours, lift_points
+from warpsph.neighbours import SKIN
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, parse_variant
 from warpsph.smoothing import smoothing_funcs
 from warpsph.solver import Solver
@@ -164,29 +164,29 @@ def replay(once, device):
 
 
 def baseline(model, reps, target_s):
-    """(neighbours, reps, wall [s], rho finite) of hash-grid build + density sum at the model's x0."""
+    """(hash grid, reps, wall [s], rho finite) of hash-grid build + density sum at the model's x0."""
     d, n = model.device, model.n_real
     x = model.x0.numpy()
-    nb = Neighbours(n, n, model.h, x.min(axis=0), x.max(axis=0), d, skin=0.0)
-    wp.launch(lift_points, dim=n, inputs=[model.x0, nb.points], device=d)
+    radius = 2.0 * model.h
+    dims = [max(16, int(math.ceil(e / radius)) + 8) for e in x.max(axis=0) - x.min(axis=0)]
+    grid = wp.HashGrid(dims[0], dims[1], 1, device=d)
+    points = wp.array(np.concatenate([x, np.zeros((n, 1))], axis=1), dtype=wp.vec3, device=d)
     rho = wp.zeros(n, dtype=float, device=d)
 
     def once():
-        nb.grid.build(nb.points, nb.radius)
-        wp.launch(density_sum, dim=n, inputs=[nb.grid.id, nb.points, model.mass, model.h, nb.radius], outputs=[rho],
-                  device=d)
+        grid.build(points, radius)
+        wp.launch(density_sum, dim=n, inputs=[grid.id, points, model.mass, model.h, radius], outputs=[rho], device=d)
 
     once()
     wp.synchronize_device(d)
     reps, wall = measure(replay(once, d), d, reps, target_s)
-    return nb, reps, wall, bool(np.isfinite(rho.numpy()).all())
+    return grid, reps, wall, bool(np.isfinite(rho.numpy()).all())
 
 
 # -- bytes-moved floor ---------------------------------------------------------------
-def cells_per_particle(nb: Neighbours, n: int) -> float:
+def cells_per_particle(grid: wp.HashGrid, n: int) -> float:
     """Hash-grid cells per particle (the cell table is memset every build and read by every query)."""
-    g = nb.grid
-    return g._dim_x * g._dim_y * g._dim_z / n
+    return grid._dim_x * grid._dim_y * grid._dim_z / n
 
 
 def _bytes(*names) -> int:
@@ -261,9 +261,9 @@ def row(case, variant, n, steps, wall, floor_bytes, bw, base_ns=None, **extra):
 
 
 def baseline_row(case, model, args, bw, **extra):
-    nb, reps, wall, finite = baseline(model, args.steps, args.target_s)
+    grid, reps, wall, finite = baseline(model, args.steps, args.target_s)
     n = model.n_real
-    return row(case, "baseline", n, reps, wall, baseline_bytes(cells_per_particle(nb, n)), bw, finite=finite, **extra)
+    return row(case, "baseline", n, reps, wall, baseline_bytes(cells_per_particle(grid, n)), bw, finite=finite, **extra)
 
 
 def kernel_times(solver, a, b, steps: int = 4) -> dict:

@@ -1,10 +1,14 @@
-"""Neighbour search: a ``wp.HashGrid`` that fills a Verlet neighbour list with a skin.
+"""Neighbour search: a 2D cell grid that fills a Verlet neighbour list with a skin.
 
-The hash grid is three-dimensional: 2D points are lifted to z = 0 and the grid gets one
-cell along z, so a query visits the 3 x 3 cells around a particle. Warp >= 1.19 floors
-cell coordinates and wraps them modulo the grid dimensions, so negative coordinates are
-handled; a wrapped cell can hold far-away points, which is why the list keeps only points
-within its radius.
+The grid has square cells as wide as the list radius over the domain's bounding box plus a
+margin, and wraps cell coordinates modulo its dimensions: a point outside the box lands in a
+cell with far-away points, which is why the list keeps only points within its radius. Each
+cell holds up to ``cell_capacity`` point indices in a fixed bucket, filled by one atomic
+counter per cell; no sort and no allocation, so a rebuild is a few kernel launches that a
+conditional node of a CUDA graph can hold (``wp.HashGrid.build`` allocates its sort buffer, which
+a conditional body may not). The capacity is sized at the first build (twice the fullest cell,
+plus 8); a fuller cell later is reported (``overflow``). Unused ghost slots (parked) are not
+binned.
 
 The pair loops do not query the grid: they walk a stored list of every point within
 ``2h + skin`` of a real particle, built at some positions ``x_ref``. While no real particle
@@ -40,32 +44,69 @@ from .smoothing import SUPPORT
 SKIN = 0.3  #: default skin, in units of h (a particle may move 0.15 h between rebuilds)
 
 
-@wp.kernel
-def lift_points(x: wp.array(dtype=wp.vec2), points: wp.array(dtype=wp.vec3)):
-    i = wp.tid()
-    points[i] = wp.vec3(x[i][0], x[i][1], 0.0)
+@wp.func
+def _wrap(c: int, n: int):
+    return ((c % n) + n) % n
+
+
+@wp.func
+def cell_of(x: wp.vec2, origin: wp.vec2, inv_size: float, nx: int, ny: int):
+    """(column, row) of the wrapped cell holding ``x``."""
+    return wp.vec2i(_wrap(int(wp.floor((x[0] - origin[0]) * inv_size)), nx),
+                    _wrap(int(wp.floor((x[1] - origin[1]) * inv_size)), ny))
 
 
 @wp.kernel
-def _fill_list(grid: wp.uint64, x: wp.array(dtype=wp.vec2), radius: float, self_pairs: int,
-               count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32), needed: wp.array(dtype=wp.int32)):
-    """List every point within ``radius`` of point i (i itself when ``self_pairs``), sorted by index.
+def _zero_cells(cell_count: wp.array(dtype=wp.int32)):
+    cell_count[wp.tid()] = 0
+
+
+@wp.kernel
+def _bin_points(x: wp.array(dtype=wp.vec2), n_real: int, ghost_count: wp.array(dtype=wp.int32), origin: wp.vec2,
+                inv_size: float, nx: int, ny: int, cell_count: wp.array(dtype=wp.int32),
+                items: wp.array2d(dtype=wp.int32), needed: wp.array(dtype=wp.int32)):
+    """Put point p in its cell's bucket (real points and live ghost slots); a full bucket records
+    the count it needed in ``needed[1]``."""
+    p = wp.tid()
+    if p >= n_real + ghost_count[0]:
+        return
+    cell = cell_of(x[p], origin, inv_size, nx, ny)
+    c = cell[1] * nx + cell[0]
+    k = wp.atomic_add(cell_count, c, 1)
+    if k < items.shape[1]:
+        items[c, k] = p
+    else:
+        wp.atomic_max(needed, 1, k + 1)
+
+
+@wp.kernel
+def _fill_list(x: wp.array(dtype=wp.vec2), origin: wp.vec2, inv_size: float, nx: int, ny: int,
+               cell_count: wp.array(dtype=wp.int32), items: wp.array2d(dtype=wp.int32), radius: float,
+               self_pairs: int, count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32),
+               needed: wp.array(dtype=wp.int32)):
+    """List every binned point within ``radius`` of point i (i itself when ``self_pairs``), sorted
+    by index, from the 3 x 3 cells around it (cells at least ``radius`` wide).
 
     Writes at most ``index.shape[0]`` entries; ``needed[0]`` receives the largest count."""
     i = wp.tid()
     xi = x[i]
     cap = index.shape[0]
     n = int(0)
-    for j in wp.hash_grid_query(grid, wp.vec3(xi[0], xi[1], 0.0), radius):
-        if (j != i or self_pairs == 1) and wp.length(x[j] - xi) < radius:
-            if n < cap:
-                # insertion into the sorted prefix
-                k = int(n)
-                while k > 0 and index[k - 1, i] > j:
-                    index[k, i] = index[k - 1, i]
-                    k -= 1
-                index[k, i] = j
-            n += 1
+    cell = cell_of(xi, origin, inv_size, nx, ny)
+    for dy in range(-1, 2):
+        for dx in range(-1, 2):
+            c = _wrap(cell[1] + dy, ny) * nx + _wrap(cell[0] + dx, nx)
+            for k in range(wp.min(cell_count[c], items.shape[1])):
+                j = items[c, k]
+                if (j != i or self_pairs == 1) and wp.length(x[j] - xi) < radius:
+                    if n < cap:
+                        # insertion into the sorted prefix
+                        m = int(n)
+                        while m > 0 and index[m - 1, i] > j:
+                            index[m, i] = index[m - 1, i]
+                            m -= 1
+                        index[m, i] = j
+                    n += 1
     wp.atomic_max(needed, 0, n)
     count[i] = wp.min(n, cap)
 
@@ -132,17 +173,25 @@ class Neighbours:
         self.device = device
         self.n_points, self.n_real = n_points, n_real
         self.particle_major = bool(particle_major)  #: list storage (n_real, capacity) instead of (capacity, n_real)
-        extent = np.asarray(hi, float) - np.asarray(lo, float)
-        dims = [max(16, int(math.ceil(e / self.list_radius)) + 8) for e in extent]
-        self.grid = wp.HashGrid(dims[0], dims[1], 1, device=device)
-        self.grid.reserve(n_points)
-        self.points = wp.zeros(n_points, dtype=wp.vec3, device=device)
-        # Parking spot for unused ghost slots: a cell four cells below-left of the domain, which
-        # (dims >= extent + 8 cells) never wraps onto a cell holding real particles.
-        self.park = wp.vec2(*(np.asarray(lo, float) - 4.5 * self.list_radius))
+        size = self.list_radius
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        dims = [max(16, int(math.ceil(e / size)) + 8) for e in hi - lo]
+        limit = max(256, 4 * n_points)  # far-flung points (a test's) wrap onto fewer cells rather than allocate
+        if dims[0] * dims[1] > limit:
+            f = math.sqrt(limit / (dims[0] * dims[1]))
+            dims = [max(16, int(d * f)) for d in dims]
+        self.nx, self.ny = dims
+        self.origin = wp.vec2(*(lo - 4.0 * size))
+        self.inv_size = 1.0 / size
+        self.cell_count = wp.zeros(self.nx * self.ny, dtype=wp.int32, device=device)
+        self.items = wp.zeros((self.nx * self.ny, 0), dtype=wp.int32, device=device)
+        #: live ghost slots (the solver points it at its ghosts' counter; zero: no ghost is binned)
+        self.ghost_count = wp.zeros(1, dtype=wp.int32, device=device)
+        # Parking spot for unused ghost slots, which are not binned: below-left of the domain.
+        self.park = wp.vec2(*(lo - 4.5 * self.list_radius))
         self.count = wp.zeros(n_real, dtype=wp.int32, device=device)
         self.index = wp.zeros((0, n_real), dtype=wp.int32, device=device)
-        self.needed = wp.zeros(1, dtype=wp.int32, device=device)
+        self.needed = wp.zeros(2, dtype=wp.int32, device=device)  #: largest list, largest cell beyond capacity
         self.x_ref = wp.zeros(n_real, dtype=wp.vec2, device=device)
         self.flag = wp.ones(1, dtype=wp.int32, device=device)
         self.builds = wp.zeros(1, dtype=wp.int32, device=device)
@@ -152,7 +201,11 @@ class Neighbours:
         return self.index.shape[0]
 
     def allocate(self, x: wp.array, margin: float = 2.0):
-        """Size the list for the points ``x`` (host sync): ``margin`` times their largest count, plus 8."""
+        """Size the cells and the list for the points ``x`` (host sync): ``margin`` times the fullest
+        cell and the largest count, plus 8."""
+        self.build(x)  # empty buckets: counts only
+        cell_cap = int(math.ceil(margin * int(self.needed.numpy()[1]))) + 8
+        self.items = wp.zeros((self.nx * self.ny, cell_cap), dtype=wp.int32, device=self.device)
         self.build(x)
         need = int(self.needed.numpy()[0])
         cap = int(math.ceil(margin * need)) + 8
@@ -165,22 +218,41 @@ class Neighbours:
         self.builds.zero_()
         self.flag.fill_(1)
 
+    @property
+    def cell_capacity(self) -> int:
+        return self.items.shape[1]
+
     def check(self, x: wp.array):
         """Set ``flag`` if a real particle of ``x`` moved ``skin / 2`` or more since the last build."""
         wp.launch(_check_displacement, dim=self.n_real, inputs=[x, self.x_ref, self.limit2, self.flag],
                   device=self.device)
 
+    def bin(self, x: wp.array):
+        """Sort the points ``x`` into the cells (real points and live ghost slots)."""
+        wp.launch(_zero_cells, dim=self.nx * self.ny, inputs=[self.cell_count], device=self.device)
+        wp.launch(_bin_points, dim=self.n_points,
+                  inputs=[x, self.n_real, self.ghost_count, self.origin, self.inv_size, self.nx, self.ny,
+                          self.cell_count, self.items, self.needed], device=self.device)
+
     def build(self, x: wp.array):
-        """Rebuild the grid and the list at the positions ``x`` (all ``n_points``)."""
-        wp.launch(lift_points, dim=self.n_points, inputs=[x, self.points], device=self.device)
-        self.grid.build(self.points, self.list_radius)
+        """Rebuild the cells and the list at the positions ``x`` (all ``n_points``)."""
+        self.bin(x)
         wp.launch(_fill_list, dim=self.n_real,
-                  inputs=[self.grid.id, x, self.list_radius, 0, self.count, self.index, self.needed], device=self.device)
+                  inputs=[x, self.origin, self.inv_size, self.nx, self.ny, self.cell_count, self.items,
+                          self.list_radius, 0, self.count, self.index, self.needed], device=self.device)
         wp.launch(_mark_built, dim=self.n_real, inputs=[x, self.x_ref, self.flag, self.builds], device=self.device)
 
-    def overflow(self) -> int:
-        """Listed points beyond the capacity at some build so far (host sync; call rarely)."""
-        return max(0, int(self.needed.numpy()[0]) - self.capacity)
+    def overflow(self) -> str | None:
+        """What a build so far lost, if anything (host sync; call rarely): listed points beyond the
+        list's capacity, or points beyond a cell's."""
+        need_list, need_cell = (int(v) for v in self.needed.numpy())
+        if need_cell > self.cell_capacity:
+            return (f"a neighbour-grid cell held {need_cell} points, beyond its capacity {self.cell_capacity} "
+                    "(clumping or collapse)")
+        if need_list > self.capacity:
+            return (f"neighbour list capacity {self.capacity} exceeded by {need_list - self.capacity}: a particle has "
+                    "more than twice the largest initial neighbour count (clumping or collapse)")
+        return None
 
     def rebuilds(self) -> int:
         """Builds so far (host sync)."""
@@ -188,20 +260,21 @@ class Neighbours:
 
 
 def neighbour_lists(x: np.ndarray, radius: float, device, max_neighbours: int = 256):
-    """Neighbour index sets (including i itself) of every point, found with the hash grid.
+    """Neighbour index sets (including i itself) of every point within ``radius``.
 
-    A host-side convenience for tests and diagnostics, through the same list kernel as the
-    solver's neighbour list.
+    A host-side convenience for tests and diagnostics, through the same cell and list kernels as
+    the solver's neighbour list.
     """
     x = np.asarray(x, np.float32)
     xa = wp.array(x, dtype=wp.vec2, device=device)
-    lo, hi = x.min(axis=0), x.max(axis=0)
-    nb = Neighbours(len(x), len(x), radius / SUPPORT, lo, hi, device, skin=0.0)
-    wp.launch(lift_points, dim=len(x), inputs=[xa, nb.points], device=device)
-    nb.grid.build(nb.points, radius)
+    nb = Neighbours(len(x), len(x), radius / SUPPORT, x.min(axis=0), x.max(axis=0), device, skin=0.0)
+    nb.bin(xa)
+    nb.items = wp.zeros((nb.nx * nb.ny, int(nb.needed.numpy()[1])), dtype=wp.int32, device=device)
+    nb.bin(xa)
     count = wp.zeros(len(x), dtype=wp.int32, device=device)
     index = wp.full((max_neighbours, len(x)), -1, dtype=wp.int32, device=device)
-    wp.launch(_fill_list, dim=len(x), inputs=[nb.grid.id, xa, float(radius), 1, count, index, nb.needed], device=device)
+    wp.launch(_fill_list, dim=len(x), inputs=[xa, nb.origin, nb.inv_size, nb.nx, nb.ny, nb.cell_count, nb.items,
+                                              float(radius), 1, count, index, nb.needed], device=device)
     if int(nb.needed.numpy()[0]) > max_neighbours:
         raise RuntimeError(f"more than {max_neighbours} neighbours")
     c, l = count.numpy(), index.numpy()

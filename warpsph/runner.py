@@ -274,10 +274,8 @@ def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, 
                 problem = guard.check()
                 if problem is None and solver.ghosts.overflow():
                     problem = f"ghost capacity {sim.model.ghost_capacity} exceeded at step {pr.step} (t = {pr.time:.6g} s)"
-                if problem is None and (excess := solver.neighbours.overflow()):
-                    problem = (f"neighbour list capacity {solver.neighbours.capacity} exceeded by {excess} at step {pr.step} "
-                               f"(t = {pr.time:.6g} s): a particle has more than twice the largest initial neighbour "
-                               f"count (clumping or collapse)")
+                if problem is None and (lost := solver.neighbours.overflow()):
+                    problem = f"{lost}, at step {pr.step} (t = {pr.time:.6g} s)"
                 if problem is not None:
                     status = f"failed: {problem}"
                     break

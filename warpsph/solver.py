@@ -66,6 +66,7 @@ class Solver:
             raise ValueError(f"lanes must be >= 1, got {lanes}")
         self.neighbours = nb = Neighbours(model.n_total, model.n_real, model.h, lo, hi, d, skin, particle_major=lanes > 1)
         self.ghosts = Ghosts(model, nb.park)
+        nb.ghost_count = self.ghosts.count  # the grid bins the live ghost slots only
         self.scratch = Scratch(model.n_total, d, scheme.gradient == "quadratic")
         self.rates = Rates(model.n_total, d)
         self.mid = State(model.n_total, d)
