@@ -337,7 +337,7 @@ def parse_args(argv):
     p.add_argument("--skin", type=float, default=SKIN, help=f"neighbour-list skin [h] (default {SKIN}; 0: rebuild "
                    "before every evaluation)")
     p.add_argument("--lanes", type=int, nargs="+", default=[1], help="threads per particle in the pair loops; "
-                   "one row per value (default 1)")
+                   "one row per value (default 1; a run's Solver takes 32 on CUDA below 32 768 particles)")
     p.add_argument("--orders", nargs="+", default=["lattice"], choices=ORDERS, help="particle storage orders, one row "
                    "each: lattice (column by column, default), morton (Z-order), shuffled (random; block only)")
     p.add_argument("--profile", action="store_true", help="CUDA: also the device time of each kernel per step "

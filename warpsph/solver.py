@@ -52,16 +52,30 @@ class Rates:
         self.dp = wp.zeros(n, dtype=float, device=device)
 
 
+#: ``lanes=None`` on CUDA: a block of COOPERATIVE_LANES threads per particle below this many real
+#: particles, else one thread each. Measured on an H200 (docs/PERFORMANCE.md): 32 lanes win 2.9-3.4x
+#: on the 5 060-particle beam and 1.1-1.2x at 20 120; one thread wins 3.4-4x at 1 M.
+COOPERATIVE_BELOW = 32768
+COOPERATIVE_LANES = 32
+
+
+def default_lanes(device, n_real: int) -> int:
+    """Threads per particle in the pair loops when the caller does not choose: one on the CPU."""
+    return COOPERATIVE_LANES if wp.get_device(device).is_cuda and n_real < COOPERATIVE_BELOW else 1
+
+
 class Solver:
     def __init__(self, model: Model, scheme: Scheme, *, alpha: float = 0.5, delta: float = 0.1,
                  cfl: float = 0.3, bounds=None, use_graph: bool | None = None, skin: float = SKIN,
-                 lanes: int = 1, fused: bool = True):
+                 lanes: int | None = None, fused: bool = True):
         self.model = model
         self.scheme = scheme
         self.cfl = float(cfl)
         d = model.device
         x0 = model.x0.numpy()
         lo, hi = (x0.min(axis=0), x0.max(axis=0)) if bounds is None else bounds
+        if lanes is None:
+            lanes = default_lanes(d, model.n_real)
         if lanes < 1:
             raise ValueError(f"lanes must be >= 1, got {lanes}")
         self.neighbours = nb = Neighbours(model.n_total, model.n_real, model.h, lo, hi, d, skin, particle_major=lanes > 1)
