@@ -126,10 +126,10 @@ def block_model(n, device, order="lattice"):
                  dx=BLOCK_DX, h=H_OVER_DX * BLOCK_DX, device=device)
 
 
-def block_solver(model, label, skin=SKIN, lanes=1):
+def block_solver(model, label, skin=SKIN, lanes=1, use_graph=True):
     """(solver, a, b) on ``model`` with variant ``label``, dt at the CFL limit, compiled and captured."""
     cfl = QUADRATIC_MAX_CFL if parse_variant(label)[2] == "quadratic" else 0.3
-    solver = Solver(model, variant_scheme(label), cfl=cfl, skin=skin, lanes=lanes)
+    solver = Solver(model, variant_scheme(label), cfl=cfl, skin=skin, lanes=lanes, use_graph=use_graph)
     x = model.x0.numpy().astype(np.float64)
     a = model.state(v=block_velocity(x, 0.1))
     b = State(model.n_total, model.device)
@@ -340,6 +340,8 @@ def parse_args(argv):
                    "one row per value (default 1; a run's Solver takes 32 on CUDA below 32 768 particles)")
     p.add_argument("--orders", nargs="+", default=["lattice"], choices=ORDERS, help="particle storage orders, one row "
                    "each: lattice (column by column, default), morton (Z-order), shuffled (random; block only)")
+    p.add_argument("--no-graph", action="store_true", help="CUDA: launch the steps directly, no CUDA graph "
+                   "(the list's rebuild flag is then read on the host before every evaluation)")
     p.add_argument("--profile", action="store_true", help="CUDA: also the device time of each kernel per step "
                    "(direct launches; printed under the row, kept in the JSON)")
     p.add_argument("--json")
@@ -360,7 +362,7 @@ def run_points(args, dev, bw, emit, out_of_time):
                 for lanes in args.lanes:
                     if out_of_time(f"beam {label} H/dx={res} {order} lanes={lanes}"):
                         continue
-                    solver, a, b = beam_solver(res, label, dev, True, args.skin, lanes, order)
+                    solver, a, b = beam_solver(res, label, dev, not args.no_graph, args.skin, lanes, order)
                     if base is None:
                         base = emit(baseline_row("beam", solver.model, args, bw, resolution=res, order=order))
                     emit(solver_row("beam", label, solver, a, b, args, bw, base["ns_per_particle_step"],
@@ -374,7 +376,8 @@ def run_points(args, dev, bw, emit, out_of_time):
             for label in variants:
                 for lanes in args.lanes:
                     if not out_of_time(f"block {label} N={n} {order} lanes={lanes}"):
-                        emit(solver_row("block", label, *block_solver(model, label, args.skin, lanes), args, bw,
+                        emit(solver_row("block", label, *block_solver(model, label, args.skin, lanes,
+                                                                      not args.no_graph), args, bw,
                                         base["ns_per_particle_step"], order=order))
 
 
