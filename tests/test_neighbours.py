@@ -92,20 +92,21 @@ def test_list_overflow_is_reported(device):
 def test_cooperative_pair_loops_give_the_serial_rates(device, scheme, monkeypatch):
     """Several threads per particle (tile reduction of their partial sums, the list stored
     particle-major) = one thread per particle, to round-off: the rates, and four fused steps
-    (every lane advances the particle). On the CPU
+    (every lane advances the particle), ghosts of a free-slip wall included. On the CPU
     the blocks run as 32 cooperative fibers (``wp.config.enable_cpu_blocks``; without it a CPU
     block is one thread and the two would be the same loop)."""
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
     dx = 0.01
     x = lattice(12, 8, dx) + np.random.default_rng(5).uniform(-0.1, 0.1, (96, 2)) * dx
-    model = block_model(x, dx, device)
+    model = block_model(x, dx, device, walls=[Wall(point=(0.0, 0.0), normal=(0.0, 1.0))], ghost_capacity=12 * 4)
     v = np.random.default_rng(6).normal(0.0, 0.1, x.shape)
     state = model.state(v=v)
-    serial, coop = Solver(model, get_scheme(*scheme)), Solver(model, get_scheme(*scheme), lanes=32)
+    serial, coop = Solver(model, get_scheme(*scheme), lanes=1), Solver(model, get_scheme(*scheme), lanes=32)
     cap = coop.neighbours.capacity
     assert coop.neighbours.index.strides == (4, 4 * cap)  # particle-major storage for the blocks
     ref = _rates(serial, state)
     got = _rates(coop, state)
+    assert int(coop.ghosts.count.numpy()[0]) >= 24  # two rows' ghosts at least
     for a, b in zip(got, ref):
         assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max())
     out = []
