@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # GPU session on the lent machine (see README, "GPU"), in phases that each fit one call:
-#   tools/gpu_session.sh essential one call for a scarce machine: mini, the CUDA neighbour tests, then the
-#                                  accuracy rows of the two Riemann variants (what $OUT holds comes back on a timeout)
-#                                  and the particle-order rows (order)
+#   tools/gpu_session.sh essential one call for a scarce machine: mini, every CUDA test, then the delta
+#                                  [quadratic, consistent] accuracy row at H/dx 40 (what $OUT holds comes back on a
+#                                  timeout)
 #   tools/gpu_session.sh mini      the quick rows at H/dx 20 and 1 M only
 #   tools/gpu_session.sh order     lattice against Z-order (solver.particle_order = "morton") at H/dx 20 and 1 M
 #   tools/gpu_session.sh quick     beam H/dx 20, 40 and the 1 M block, delta and Riemann-sigma + test1, lanes 1
@@ -24,10 +24,9 @@ B="python3 tools/bench.py --device cuda:0 --target-s 0.3"
 case "${1:-tests}" in
 essential)
   bash "$0" mini
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 90 python3 -m pytest -q -k cuda tests/test_neighbours.py tests/test_ordering.py 2>&1 | tail -5 \
-    | tee "$OUT/pytest_cuda_neighbours.txt"
-  VARIANTS="riemann_p+pu:quadratic,consistent riemann_sigma+test1:quadratic,consistent" bash "$0" accuracy
-  bash "$0" order ;;
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 240 python3 -m pytest -q --tb=short -k cuda tests 2>&1 \
+    | grep -E "^E |passed|failed|rror" | head -40 | tee "$OUT/pytest_cuda.txt"
+  VARIANTS="delta:quadratic,consistent" bash "$0" accuracy ;;
 order)
   $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --orders lattice morton --budget-s 60 \
     --json "$OUT/bench_order.json" 2>&1 | tee "$OUT/bench_order.txt" ;;
