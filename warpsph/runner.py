@@ -156,7 +156,8 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
                              next_checkpoint=t_cfg["checkpoint_interval"] or snap_every)
     writer = Writer(out, case, sim.model, sim.scheme.label, str(dev), sim.info, sim.time_origin)
     log(f"{case['case.name']}: {sim.scheme.label}, {sim.model.n_real} particles "
-        f"({sim.model.ghost_capacity} ghost slots), h = {sim.model.h:.4g} m, dt(CFL) = {dt_cfl:.3e} s, device {dev}")
+        f"({sim.model.ghost_capacity} ghost slots), h = {sim.model.h:.4g} m, dt(CFL) = {dt_cfl:.3e} s, device {dev}"
+        + (f", {sim.solver.lanes} threads per particle" if sim.solver.lanes > 1 else ""))
     sim.probes.sample(sim.a, t0)
     sim.guard.scan(sim.a, 0, t0)
     problem = sim.guard.check()
