@@ -53,7 +53,7 @@ class Rates:
 
 
 #: ``lanes=None`` on CUDA: a block of COOPERATIVE_LANES threads per particle below this many real
-#: particles, else one thread each. Measured on an H200 (docs/PERFORMANCE.md): 32 lanes win 2.9-3.4x
+#: particles, else one thread each. Measured on an H200 (docs/PERFORMANCE.md): 32 lanes win 2.9-3.1x
 #: on the 5 060-particle beam and 1.1-1.2x at 20 120; one thread wins 3.4-4x at 1 M.
 COOPERATIVE_BELOW = 32768
 COOPERATIVE_LANES = 32
