@@ -200,12 +200,18 @@ class Neighbours:
     def capacity(self) -> int:
         return self.index.shape[0]
 
+    def size_cells(self, x: wp.array, margin: float = 2.0):
+        """Size the cell buckets for the points ``x`` (host sync): ``margin`` times the fullest cell, plus 8."""
+        self.items = wp.zeros((self.nx * self.ny, 0), dtype=wp.int32, device=self.device)
+        self.bin(x)  # empty buckets: counts only
+        cap = int(math.ceil(margin * int(self.needed.numpy()[1]))) + 8
+        self.items = wp.zeros((self.nx * self.ny, cap), dtype=wp.int32, device=self.device)
+        self.needed.zero_()
+
     def allocate(self, x: wp.array, margin: float = 2.0):
         """Size the cells and the list for the points ``x`` (host sync): ``margin`` times the fullest
         cell and the largest count, plus 8."""
-        self.build(x)  # empty buckets: counts only
-        cell_cap = int(math.ceil(margin * int(self.needed.numpy()[1]))) + 8
-        self.items = wp.zeros((self.nx * self.ny, cell_cap), dtype=wp.int32, device=self.device)
+        self.size_cells(x, margin)
         self.build(x)
         need = int(self.needed.numpy()[0])
         cap = int(math.ceil(margin * need)) + 8
@@ -268,8 +274,7 @@ def neighbour_lists(x: np.ndarray, radius: float, device, max_neighbours: int = 
     x = np.asarray(x, np.float32)
     xa = wp.array(x, dtype=wp.vec2, device=device)
     nb = Neighbours(len(x), len(x), radius / SUPPORT, x.min(axis=0), x.max(axis=0), device, skin=0.0)
-    nb.bin(xa)
-    nb.items = wp.zeros((nb.nx * nb.ny, int(nb.needed.numpy()[1])), dtype=wp.int32, device=device)
+    nb.size_cells(xa)
     nb.bin(xa)
     count = wp.zeros(len(x), dtype=wp.int32, device=device)
     index = wp.full((max_neighbours, len(x)), -1, dtype=wp.int32, device=device)
