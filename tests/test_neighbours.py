@@ -87,21 +87,23 @@ def test_list_overflow_is_reported(device):
     assert lost is not None and "capacity" in lost and "clumping" in lost
 
 
-@pytest.mark.parametrize("scheme", [("delta", "none", "quadratic", "consistent"), ("riemann_sigma", "test1"),
-                                    ("riemann_p", "pu")])
-def test_cooperative_pair_loops_give_the_serial_rates(device, scheme, monkeypatch):
-    """Several threads per particle (tile reduction of their partial sums, the list stored
-    particle-major) = one thread per particle, to round-off: the rates, and four fused steps
-    (every lane advances the particle), ghosts of a free-slip wall included. On the CPU
-    the blocks run as 32 cooperative fibers (``wp.config.enable_cpu_blocks``; without it a CPU
-    block is one thread and the two would be the same loop)."""
+@pytest.mark.parametrize("scheme, lanes", [(("delta", "none", "quadratic", "consistent"), 32),
+                                           (("riemann_sigma", "test1"), 4), (("riemann_p", "pu"), 16)])
+def test_cooperative_pair_loops_give_the_serial_rates(device, scheme, lanes, monkeypatch):
+    """Several threads per particle (``lanes`` of a block of PAIR_BLOCK, their partial sums reduced
+    as a tile, the list stored particle-major) = one thread per particle, to round-off: the rates,
+    and four fused steps (every lane advances the particle), ghosts of a free-slip wall included.
+    104 particles fill 3.25 blocks of 32 at 4 lanes: the last block's padding threads must write
+    nothing. On the CPU the blocks run as cooperative fibers (``wp.config.enable_cpu_blocks``;
+    without it a CPU block is one thread and the Solver builds one lane)."""
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
     dx = 0.01
-    x = lattice(12, 8, dx) + np.random.default_rng(5).uniform(-0.1, 0.1, (96, 2)) * dx
-    model = block_model(x, dx, device, walls=[Wall(point=(0.0, 0.0), normal=(0.0, 1.0))], ghost_capacity=12 * 4)
+    x = lattice(13, 8, dx) + np.random.default_rng(5).uniform(-0.1, 0.1, (104, 2)) * dx
+    model = block_model(x, dx, device, walls=[Wall(point=(0.0, 0.0), normal=(0.0, 1.0))], ghost_capacity=13 * 4)
     v = np.random.default_rng(6).normal(0.0, 0.1, x.shape)
     state = model.state(v=v)
-    serial, coop = Solver(model, get_scheme(*scheme), lanes=1), Solver(model, get_scheme(*scheme), lanes=32)
+    serial, coop = Solver(model, get_scheme(*scheme), lanes=1), Solver(model, get_scheme(*scheme), lanes=lanes)
+    assert coop.lanes == lanes
     cap = coop.neighbours.capacity
     assert coop.neighbours.index.strides == (4, 4 * cap)  # particle-major storage for the blocks
     ref = _rates(serial, state)
@@ -117,6 +119,34 @@ def test_cooperative_pair_loops_give_the_serial_rates(device, scheme, monkeypatc
         out.append([getattr(a, k).numpy()[: len(x)] for k in ("u", "v", "S")])
     for a, b in zip(out[1], out[0]):
         assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max())
+
+
+def test_lanes_are_checked_and_a_plain_cpu_takes_one():
+    dx = 0.01
+    model = block_model(lattice(6, 4, dx), dx, "cpu")
+    with pytest.raises(ValueError, match="lanes must be one of"):
+        Solver(model, get_scheme("delta"), lanes=3)
+    with pytest.raises(ValueError, match="max_registers"):
+        Solver(model, get_scheme("delta"), max_registers=8)
+    assert not wp.config.enable_cpu_blocks
+    assert Solver(model, get_scheme("delta"), lanes=8).lanes == 1  # a CPU block would be one thread
+
+
+def test_register_cap_and_fast_math_keep_the_rates(device):
+    """CUDA build options (a register cap, with spills; approximate division and square root)
+    change no sum: the rates equal the default build's to float32 round-off."""
+    if not wp.get_device(device).is_cuda:
+        pytest.skip("CUDA build options: the CPU ignores them")
+    dx = 0.01
+    x = lattice(13, 8, dx) + np.random.default_rng(5).uniform(-0.1, 0.1, (104, 2)) * dx
+    model = block_model(x, dx, device)
+    state = model.state(v=np.random.default_rng(6).normal(0.0, 0.1, x.shape))
+    scheme = get_scheme("riemann_sigma", "test1")
+    ref = _rates(Solver(model, scheme, lanes=1), state)
+    for options in ({"max_registers": 96}, {"fast_math": True}):
+        got = _rates(Solver(model, scheme, lanes=1, **options), state)
+        for a, b in zip(got, ref):
+            assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max()), options
 
 
 @pytest.mark.parametrize("scheme", [("delta", "none"), ("riemann_sigma", "test2")])

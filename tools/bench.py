@@ -56,6 +56,7 @@ predicted gains against this floor: docs/PERFORMANCE.md.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import time
@@ -66,10 +67,10 @@ import warp as wp
 
 from warpsph.layout import morton_order
 from warpsph.model import FREE, Material, Model, State
-from warpsph.neighbours import SKIN
+from warpsph.neighbours import SKIN, LoopBuild
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, parse_variant
 from warpsph.smoothing import smoothing_funcs
-from warpsph.solver import Solver
+from warpsph.solver import Solver, compile_pair_loops
 
 from bench_beam import beam_solver
 from benchlib import device_name, measure, variant_scheme
@@ -126,10 +127,11 @@ def block_model(n, device, order="lattice"):
                  dx=BLOCK_DX, h=H_OVER_DX * BLOCK_DX, device=device)
 
 
-def block_solver(model, label, skin=SKIN, lanes=1, use_graph=True):
-    """(solver, a, b) on ``model`` with variant ``label``, dt at the CFL limit, compiled and captured."""
+def block_solver(model, label, skin=SKIN, lanes=1, use_graph=True, **build):
+    """(solver, a, b) on ``model`` with variant ``label``, dt at the CFL limit, compiled and captured
+    (``build``: the Solver's fast_math and max_registers)."""
     cfl = QUADRATIC_MAX_CFL if parse_variant(label)[2] == "quadratic" else 0.3
-    solver = Solver(model, variant_scheme(label), cfl=cfl, skin=skin, lanes=lanes, use_graph=use_graph)
+    solver = Solver(model, variant_scheme(label), cfl=cfl, skin=skin, lanes=lanes, use_graph=use_graph, **build)
     x = model.x0.numpy().astype(np.float64)
     a = model.state(v=block_velocity(x, 0.1))
     b = State(model.n_total, model.device)
@@ -292,7 +294,8 @@ def solver_row(case, label, solver, a, b, args, bw, base_ns, **extra):
     passes = step_passes(solver.scheme, listed)
     return row(case, label, n, steps, wall, sum(passes.values()), bw, base_ns, finite=finite,
                graph=bool(solver.use_graph), floor_bytes_by_pass=passes, listed_per_particle=listed,
-               rebuilds=nb.rebuilds() - builds, skin_h=nb.skin / solver.model.h, lanes=solver.lanes, **extra)
+               rebuilds=nb.rebuilds() - builds, skin_h=nb.skin / solver.model.h, lanes=solver.lanes,
+               fast_math=solver.build.fast_math, max_registers=solver.build.max_registers, **extra)
 
 
 HEADER = (f"{'case':5s} {'variant':34s} {'N':>8s} {'steps':>7s} {'wall s':>7s} {'ns/p-step':>10s} {'steps/s':>9s} "
@@ -301,8 +304,9 @@ HEADER = (f"{'case':5s} {'variant':34s} {'N':>8s} {'steps':>7s} {'wall s':>7s} {
 
 def format_row(r) -> str:
     name = (r["variant"] + ("" if r.get("resolution") is None else f" H/dx={r['resolution']}")
-            + ("" if r.get("lanes", 1) == 1 else f" x{r['lanes']}") + ("" if r.get("order", "lattice") == "lattice"
-                                                                        else " " + r["order"]))
+            + ("" if r.get("lanes", 1) == 1 else f" x{r['lanes']}") + (" fast" if r.get("fast_math") else "")
+            + (f" r{r['max_registers']}" if r.get("max_registers") else "")
+            + ("" if r.get("order", "lattice") == "lattice" else " " + r["order"]))
     return (f"{r['case']:5s} {name:34s} {r['n_particles']:8d} {r['steps']:7d} {r['wall_s']:7.3f} "
             f"{r['ns_per_particle_step']:10.3f} {r['steps_per_s']:9.0f} {r['ratio_to_baseline']:7.2f} "
             f"{r['floor_ns_per_particle_step']:9.4f} {r['time_over_floor']:8.1f}"
@@ -324,7 +328,8 @@ def plan(args):
 def parse_args(argv):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--device", default="cuda:0" if wp.get_cuda_device_count() else "cpu")
-    p.add_argument("--sizes", type=int, nargs="+", help="block sizes N for every variant (default 10000 1000000)")
+    p.add_argument("--sizes", type=int, nargs="*", help="block sizes N for every variant (default 10000 1000000; "
+                   "none: no block rows)")
     p.add_argument("--full-sizes", type=int, nargs="*", help="extra sizes for the --full variants "
                    "(default 100000 4000000 without --sizes, none with it)")
     p.add_argument("--full", nargs="*", default=FULL, help="variants also run at --full-sizes")
@@ -338,6 +343,11 @@ def parse_args(argv):
                    "before every evaluation)")
     p.add_argument("--lanes", type=int, nargs="+", default=[1], help="threads per particle in the pair loops; "
                    "one row per value (default 1; a run's Solver takes 32 on CUDA below 32 768 particles)")
+    p.add_argument("--math", nargs="+", default=["exact"], choices=("exact", "fast"), help="one row set each: "
+                   "exact (IEEE division and square root, default) or fast (CUDA --use_fast_math in the pair loops)")
+    p.add_argument("--max-registers", type=int, nargs="+", default=[0], help="register caps per thread of the pair "
+                   "loops (CUDA __maxnreg__), one row set each; 0: the compiler's choice (default)")
+    p.add_argument("--block-lanes", type=int, nargs="+", help="lanes for the block rows (default: --lanes)")
     p.add_argument("--orders", nargs="+", default=["lattice"], choices=ORDERS, help="particle storage orders, one row "
                    "each: lattice (column by column, default), morton (Z-order), shuffled (random; block only)")
     p.add_argument("--no-graph", action="store_true", help="CUDA: launch the steps directly, no CUDA graph "
@@ -351,6 +361,11 @@ def parse_args(argv):
     return args
 
 
+def builds(args):
+    """The Solver build options of one row set each: fast_math x max_registers."""
+    return [{"fast_math": m == "fast", "max_registers": r or None} for m in args.math for r in args.max_registers]
+
+
 def run_points(args, dev, bw, emit, out_of_time):
     """Beam points (every variant per resolution), then block points per size, each after its baseline."""
     labels, points = plan(args)
@@ -358,27 +373,25 @@ def run_points(args, dev, bw, emit, out_of_time):
     for res in args.beam:
         for order in beam_orders:
             base = None
-            for label in labels:
-                for lanes in args.lanes:
-                    if out_of_time(f"beam {label} H/dx={res} {order} lanes={lanes}"):
-                        continue
-                    solver, a, b = beam_solver(res, label, dev, not args.no_graph, args.skin, lanes, order)
-                    if base is None:
-                        base = emit(baseline_row("beam", solver.model, args, bw, resolution=res, order=order))
-                    emit(solver_row("beam", label, solver, a, b, args, bw, base["ns_per_particle_step"],
-                                    resolution=res, order=order))
+            for label, lanes, build in itertools.product(labels, args.lanes, builds(args)):
+                if out_of_time(f"beam {label} H/dx={res} {order} lanes={lanes} {build}"):
+                    continue
+                solver, a, b = beam_solver(res, label, dev, not args.no_graph, args.skin, lanes, order, **build)
+                if base is None:
+                    base = emit(baseline_row("beam", solver.model, args, bw, resolution=res, order=order))
+                emit(solver_row("beam", label, solver, a, b, args, bw, base["ns_per_particle_step"],
+                                resolution=res, order=order))
     for n, variants in points.items():
         for order in args.orders:
             if out_of_time(f"block baseline N={n} {order}"):
                 continue
             model = block_model(n, dev, order)
             base = emit(baseline_row("block", model, args, bw, order=order))
-            for label in variants:
-                for lanes in args.lanes:
-                    if not out_of_time(f"block {label} N={n} {order} lanes={lanes}"):
-                        emit(solver_row("block", label, *block_solver(model, label, args.skin, lanes,
-                                                                      not args.no_graph), args, bw,
-                                        base["ns_per_particle_step"], order=order))
+            for label, lanes, build in itertools.product(variants, args.block_lanes or args.lanes, builds(args)):
+                if not out_of_time(f"block {label} N={n} {order} lanes={lanes} {build}"):
+                    emit(solver_row("block", label, *block_solver(model, label, args.skin, lanes, not args.no_graph,
+                                                                  **build), args, bw,
+                                    base["ns_per_particle_step"], order=order))
 
 
 def main(argv=None):
@@ -410,6 +423,14 @@ def main(argv=None):
             out["skipped"].append(what)
         return late
 
+    if dev.is_cuda:  # every pair loop of the sweep at once, in parallel threads
+        t0 = time.perf_counter()
+        labels, points = plan(args)
+        lanes = sorted(set(args.lanes) | set(args.block_lanes or []))
+        variants = set(labels).union(*points.values())
+        compile_pair_loops([(variant_scheme(v), LoopBuild(n, **b)) for v in variants for n in lanes for b in builds(args)],
+                           dev, 16)
+        print(f"pair loops compiled in {time.perf_counter() - t0:.0f} s", flush=True)
     run_points(args, dev, bw, emit, out_of_time)
     out["elapsed_s"] = time.perf_counter() - t_start
     if args.json:

@@ -28,9 +28,10 @@ from benchlib import device_name, measure, variant_scheme
 BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
 
 
-def beam_solver(resolution, label, device, use_graph, skin=SKIN, lanes=1, order="lattice"):
+def beam_solver(resolution, label, device, use_graph, skin=SKIN, lanes=1, order="lattice", **build):
     """(solver, a, b) for the beam case at H/dx = ``resolution`` with variant ``label``, its
-    particles stored in ``order``: lattice (the scene builder's, the default) or morton (Z-order).
+    particles stored in ``order``: lattice (the scene builder's, the default) or morton (Z-order);
+    ``build``: the Solver's fast_math and max_registers.
 
     ``a`` holds the initial state (first-mode velocity), ``b`` is the swap state; dt is the
     acoustic CFL limit. The quadratic fit runs at its stability limit cfl = 0.2.
@@ -45,7 +46,7 @@ def beam_solver(resolution, label, device, use_graph, skin=SKIN, lanes=1, order=
     scene = build_scene(case, device)
     m = scene.model
     solver = Solver(m, variant_scheme(label), cfl=case["solver.cfl"], bounds=scene.bounds, use_graph=use_graph,
-                    skin=skin, lanes=lanes)
+                    skin=skin, lanes=lanes, **build)
     a = m.state(v=scene.velocity)
     b = State(m.n_total, m.device)
     b.assign(a)

@@ -4,6 +4,11 @@
 #                                  [quadratic, consistent] accuracy row at H/dx 40 (what $OUT holds comes back on a
 #                                  timeout)
 #   tools/gpu_session.sh mini      the quick rows at H/dx 20 and 1 M only
+#   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40; at 1 M exact and
+#                                  fast math, register caps none, 168, 128; with bench_head/ (an earlier checkout)
+#                                  its rows first
+#   tools/gpu_session.sh ncu       Nsight Compute sections of the two pair loops (riemann_sigma+test1, 1 M block,
+#                                  one thread per particle; the beam with 8 lanes), and their registers
 #   tools/gpu_session.sh order     lattice against Z-order (solver.particle_order = "morton") at H/dx 20 and 1 M
 #   tools/gpu_session.sh quick     beam H/dx 20, 40 and the 1 M block, delta and Riemann-sigma + test1, lanes 1
 #                                  and 32, the same rows for bench_old/, then the CUDA neighbour tests
@@ -27,6 +32,27 @@ essential)
   WARPSPH_TEST_DEVICES=cuda:0 timeout 240 python3 -m pytest -q --tb=short -k cuda tests 2>&1 \
     | grep -E "^E |passed|failed|rror" | head -40 | tee "$OUT/pytest_cuda.txt"
   VARIANTS="delta:quadratic,consistent" bash "$0" accuracy ;;
+lanes)
+  if [ -d bench_head ]; then  # the step before this phase's changes (git archive <rev>, git-excluded), same machine
+    (cd bench_head && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \
+      --lanes 1 32 --budget-s 60 --json "$OUT/bench_head.json" 2>&1 | tee "$OUT/bench_head.txt")
+  fi
+  $B --beam 20 40 --sizes --schemes delta riemann_sigma+test1 --lanes 1 2 4 8 16 32 --budget-s 120 \
+    --json "$OUT/bench_lanes.json" 2>&1 | tee "$OUT/bench_lanes.txt"
+  $B --beam --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 1 --math exact fast --max-registers 0 168 128 \
+    --budget-s 120 --json "$OUT/bench_regs.json" 2>&1 | tee "$OUT/bench_regs.txt" ;;
+ncu)
+  S="--section SpeedOfLight --section Occupancy --section LaunchStats --section ComputeWorkloadAnalysis --section MemoryWorkloadAnalysis --section WarpStateStats"
+  timeout 200 ncu --clock-control none -k regex:"rates|renormalise" --launch-skip 4 --launch-count 2 $S \
+    python3 tools/bench.py --device cuda:0 --beam --sizes 1000000 --schemes riemann_sigma+test1 --steps 4 --no-graph \
+    > "$OUT/ncu_block.txt" 2>&1
+  timeout 150 ncu --clock-control none -k regex:"rates|renormalise" --launch-skip 4 --launch-count 2 $S \
+    python3 tools/bench.py --device cuda:0 --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 --steps 4 --no-graph \
+    > "$OUT/ncu_beam.txt" 2>&1
+  for f in $(find ~/.cache/warp -name "*rates*.cubin" -o -name "*renormalise*.cubin" -o -name "*gradient*.cubin"); do
+    echo "$f"; cuobjdump --dump-resource-usage "$f" | grep -E "REG|STACK"; done > "$OUT/registers.txt" 2>&1
+  for f in $(find ~/.cache/warp -name "*.ptx" | grep -E "rates|gradient"); do echo "$f"; ptxas -arch=sm_90 -v "$f" -o /dev/null 2>&1 \
+    | grep -E "registers|spill"; done >> "$OUT/registers.txt" 2>&1 ;;
 order)
   $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --orders lattice morton --budget-s 60 \
     --json "$OUT/bench_order.json" 2>&1 | tee "$OUT/bench_order.txt" ;;

@@ -1,6 +1,9 @@
-"""The bundle of particle arrays the pair loops read (one per State) and the pair-flux type."""
+"""The bundle of particle arrays the pair loops read (one per State), one particle's record as a
+pair flux reads it, and the pair-flux type."""
 
 from __future__ import annotations
+
+import functools
 
 import warp as wp
 
@@ -29,6 +32,68 @@ class Fields:
     grad_v: wp.array(dtype=wp.mat22)  #: renormalised grad U, eq. 30 [1/s]
     grad_v_slope: wp.array(dtype=wp.mat22)  #: grad U of the linear fit for MUSCL slopes (grad_v itself unless quadratic)
     grad_sigma: wp.array(dtype=mat42)  #: rows: grad of sigma_xx, yy, xy, zz [Pa/m]
+
+
+@wp.struct
+class Particle:
+    """The fields of one particle a pair flux reads (`particle_reader`): read once for the particle
+    whose sums a pair loop takes, and once per listed neighbour within 2h. Fields the scheme does
+    not read stay zero."""
+
+    v: wp.vec2
+    rho: float
+    p: float
+    S: wp.mat22
+    material: wp.int32
+    props: MaterialProps  #: the material's constants
+    L: wp.mat22
+    K: mat23
+    grad_rho: wp.vec2
+    grad_p: wp.vec2
+    grad_v_slope: wp.mat22
+    grad_sigma: mat42
+
+
+@functools.cache
+def particle_reader(grad_rho: bool = False, grad_p: bool = False, slopes: bool = False, grad_sigma: bool = False,
+                    L: bool = False, K: bool = False):
+    """``read(k, v, rho, p, S, material, materials, L, K, grad_rho, grad_p, grad_v_slope, grad_sigma)
+    -> Particle``: the state, material and the gradients selected at build time (``slopes``: the
+    MUSCL velocity slopes; ``L``, ``K``: the gradient's pair weights) from the arrays of `Fields`.
+
+    It takes the arrays, not the `Fields` struct: a pair loop unpacks the struct's arrays once, before
+    its loop (`unpack`), because reading a struct parameter's arrays inside the loop, or passing the
+    struct to a function there, keeps far more registers live on CUDA (a test loop over eight arrays:
+    94 registers per thread against 56)."""
+
+    @wp.func
+    def read(k: int, v: wp.array(dtype=wp.vec2), rho: wp.array(dtype=float), p: wp.array(dtype=float),
+             S: wp.array(dtype=wp.mat22), material: wp.array(dtype=wp.int32), materials: wp.array(dtype=MaterialProps),
+             L_: wp.array(dtype=wp.mat22), K_: wp.array(dtype=mat23), grad_rho_: wp.array(dtype=wp.vec2),
+             grad_p_: wp.array(dtype=wp.vec2), grad_v_slope: wp.array(dtype=wp.mat22),
+             grad_sigma_: wp.array(dtype=mat42)) -> Particle:
+        q = Particle()
+        q.v = v[k]
+        q.rho = rho[k]
+        q.p = p[k]
+        q.S = S[k]
+        q.material = material[k]
+        q.props = materials[q.material]
+        if wp.static(L):
+            q.L = L_[k]
+        if wp.static(K):
+            q.K = K_[k]
+        if wp.static(grad_rho):
+            q.grad_rho = grad_rho_[k]
+        if wp.static(grad_p):
+            q.grad_p = grad_p_[k]
+        if wp.static(slopes):
+            q.grad_v_slope = grad_v_slope[k]
+        if wp.static(grad_sigma):
+            q.grad_sigma = grad_sigma_[k]
+        return q
+
+    return read
 
 
 @wp.struct

@@ -13,7 +13,7 @@ Under the consistent momentum option the continuity's central part is -rho_i tr(
 the same gradient as the strain.
 
 The loop walks the particle's neighbour list (`neighbours.py`), one thread per particle or, with
-``lanes`` > 1, a block of threads sharing the list. The stepper calls the fused form, which
+``lanes`` > 1, that many threads of a block sharing the list. The stepper calls the fused form, which
 advances the particle with its rates (`integrate.advance_func`) instead of storing them.
 """
 
@@ -26,24 +26,28 @@ import warp as wp
 from .fields import Fields, PairParams, mat23
 from .integrate import Advance, advance_func
 from .model import FREE
-from .neighbours import lane_sum, launch_pairs
+from .neighbours import LoopBuild, lane_sum, launch_pairs, pair_thread
 from .renormalisation import own_weight
 from .smoothing import smoothing_funcs
 from .stress import deviatoric_rate, volumetric_rate
 
 
 @functools.cache
-def rates_kernel(scheme, lanes: int = 1, fused: bool = False, dim: int = 2):
-    """The rates pass; ``fused`` advances the particle with its rates (`integrate.advance_func`)
-    instead of storing them."""
+def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, dim: int = 2):
+    """The rates pass, built as ``build`` says; ``fused`` advances the particle with its rates
+    (`integrate.advance_func`) instead of storing them."""
     _, F = smoothing_funcs(dim)
     advance = advance_func(scheme.stress_pressure)
     flux = scheme.flux
+    read = scheme.read
     faces = scheme.grad_v_from_faces
     consistent = scheme.consistent
     weight = own_weight(scheme.gradient == "quadratic")
+    lanes = build.lanes
+    thread = pair_thread(lanes)
+    total = lane_sum(lanes)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(**build.kernel_options())
     def rates(
         count: wp.array(dtype=wp.int32),
         index: wp.array2d(dtype=wp.int32),
@@ -57,43 +61,65 @@ def rates_kernel(scheme, lanes: int = 1, fused: bool = False, dim: int = 2):
         dp: wp.array(dtype=float),
         adv: Advance,
     ):
-        i, lane = wp.tid()
-        stride = int(1)
-        if wp.static(lanes > 1):
-            stride = wp.block_dim()
-        xi = f.x[i]
-        Li = f.L[i]
+        a, b = wp.tid()
+        t = wp.static(thread)(a, b)
+        n = count.shape[0]
+        i = wp.min(t[0], n - 1)  # a padding thread (t[0] >= n) reads the last particle, walks nothing
+        listed = wp.where(t[0] < n, count[i], 0)
+        # the struct's arrays unpacked once, outside the loop (`fields.particle_reader`: registers)
+        x = f.x
+        v = f.v
+        rho = f.rho
+        p = f.p
+        S = f.S
+        mass = f.mass
+        material = f.material
+        materials = f.materials
+        L = f.L
+        K = f.K
+        grad_rho = f.grad_rho
+        grad_p = f.grad_p
+        slopes = f.grad_v_slope
+        grad_sigma = f.grad_sigma
+        radius = prm.radius
+        h = prm.h
+        xi = x[i]
+        own = wp.static(read)(i, v, rho, p, S, material, materials, L, K, grad_rho, grad_p, slopes, grad_sigma)
+        Li = L[i]
         Ki = mat23()  # the quadratic fit's K_i, read only under that fit
         if wp.static(scheme.gradient == "quadratic"):
-            Ki = f.K[i]
+            Ki = K[i]
         acc_rho = float(0.0)
         acc = wp.vec2()
         face = wp.mat22()
-        for k in range(lane, count[i], stride):
+        for k in range(t[1], listed, wp.static(lanes)):
             j = index[k, i]
-            x_ji = f.x[j] - xi
+            x_ji = x[j] - xi
             r = wp.length(x_ji)
-            if r < prm.radius and f.mass[j] > 0.0:
-                Vj = f.mass[j] / f.rho[j]
-                gW = -F(r, prm.h) * x_ji
-                fl = wp.static(flux)(i, j, x_ji, r, gW, Vj, f, prm)
+            if r < radius and mass[j] > 0.0:
+                other = wp.static(read)(j, v, rho, p, S, material, materials, L, K, grad_rho, grad_p, slopes, grad_sigma)
+                Vj = mass[j] / other.rho
+                gW = -F(r, h) * x_ji
+                fl = wp.static(flux)(own, other, x_ji, r, gW, Vj, prm)
                 acc_rho += fl.drho
                 acc += fl.acc
                 if wp.static(faces):
-                    if f.material[j] == f.material[i]:  # own body only (see renormalisation.py)
-                        face += wp.outer(2.0 * fl.face_dv, wp.static(weight)(Li, Ki, x_ji, r, gW, prm.h)) * Vj
+                    if other.material == own.material:  # own body only (see renormalisation.py)
+                        face += wp.outer(2.0 * fl.face_dv, wp.static(weight)(Li, Ki, x_ji, r, gW, h)) * Vj
         if wp.static(lanes > 1):
-            acc_rho = lane_sum(acc_rho)
-            acc = lane_sum(acc)
+            acc_rho = wp.static(total)(acc_rho, b)
+            acc = wp.static(total)(acc, b)
             if wp.static(faces):
-                face = lane_sum(face)
+                face = wp.static(total)(face, b)
+        if t[0] >= n:
+            return
         gv = f.grad_v[i] + face
         if wp.static(consistent):
-            acc_rho -= f.rho[i] * wp.trace(f.grad_v[i])
-        m = f.materials[f.material[i]]
+            acc_rho -= own.rho * wp.trace(f.grad_v[i])
+        m = own.props
         if kind[i] == FREE:
             acc += body_force
-        dS_i = deviatoric_rate(gv, f.S[i], m.shear)
+        dS_i = deviatoric_rate(gv, own.S, m.shear)
         dp_i = volumetric_rate(gv, m.bulk)
         if wp.static(fused):
             advance(adv, i, acc_rho, acc, dS_i, dp_i)
@@ -106,11 +132,11 @@ def rates_kernel(scheme, lanes: int = 1, fused: bool = False, dim: int = 2):
     return rates
 
 
-def launch_rates(scheme, nb, fields: Fields, prm: PairParams, kind, body_force, rates, n: int, device, lanes: int = 1,
-                 adv: Advance | None = None):
+def launch_rates(scheme, nb, fields: Fields, prm: PairParams, kind, body_force, rates, n: int, device,
+                 build: LoopBuild = LoopBuild(), adv: Advance | None = None):
     """The rates pass over ``n`` real particles: into ``rates``, or, given ``adv``, straight into
     the advanced state (fused)."""
-    launch_pairs(rates_kernel(scheme, lanes, adv is not None), n,
+    launch_pairs(rates_kernel(scheme, build, adv is not None), n,
                  [nb.count, nb.index, fields, prm, kind, wp.vec2(*body_force), rates.drho, rates.dv, rates.dS, rates.dp,
                   adv if adv is not None else Advance()],
-                 lanes, device)
+                 build.lanes, device)

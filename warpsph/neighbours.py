@@ -26,13 +26,15 @@ whenever the list was built: results do not depend on the rebuild schedule (a re
 equals an uninterrupted one bit for bit on the CPU). Kernels index the list as ``index[k, i]``
 (k-th entry of particle i). Its storage follows the pair loops' threads: neighbour-major for
 one thread per particle, so the threads of a warp (consecutive i) read consecutive words, and
-particle-major when a block of threads walks one particle's list (``lanes`` > 1, consecutive k);
+particle-major when several threads walk one particle's list (``lanes`` > 1, consecutive k);
 then ``index`` is a strided view of that storage.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -136,20 +138,91 @@ def _mark_built(x: wp.array(dtype=wp.vec2), x_ref: wp.array(dtype=wp.vec2), flag
         builds[0] = builds[0] + 1
 
 
-@wp.func
-def lane_sum(x: Any):
-    """Sum of ``x`` over the threads of a block (a cooperative pair loop's partial sums)."""
-    return wp.tile_sum(wp.tile(x, preserve_type=True))[0]
+#: threads per block of a cooperative pair loop (``lanes`` > 1): PAIR_BLOCK / lanes particles per block
+PAIR_BLOCK = 128
+LANE_OPTIONS = (1, 2, 4, 8, 16, 32)  #: threads per particle a pair loop can be built with
+
+
+@dataclass(frozen=True)
+class LoopBuild:
+    """How the pair-loop kernels are built and launched; none of it changes the sums they take.
+
+    ``lanes``: threads per particle (one of LANE_OPTIONS); ``fast_math``: CUDA's approximate
+    division, square root and transcendentals (``--use_fast_math``); ``max_registers``: a cap on
+    the registers per thread (CUDA ``__maxnreg__``; fewer registers let more warps share a
+    multiprocessor, at the price of spills). The last two are ignored on the CPU.
+    """
+
+    lanes: int = 1
+    fast_math: bool = False
+    max_registers: int | None = None
+
+    def __post_init__(self):
+        particles_per_block(self.lanes)
+        if self.max_registers is not None and not 16 <= self.max_registers <= 255:
+            raise ValueError(f"max_registers must be in 16..255, got {self.max_registers}")
+
+    def kernel_options(self) -> dict:
+        """Keyword arguments of ``wp.kernel`` for a pair-loop kernel (``module="unique"``)."""
+        o = {"module": "unique", "module_options": {"fast_math": self.fast_math}}
+        if self.max_registers is not None:
+            o["cuda_max_registers"] = self.max_registers
+        return o
+
+
+def particles_per_block(lanes: int) -> int:
+    """Particles one block of a pair loop serves (one per thread without lanes)."""
+    if lanes not in LANE_OPTIONS:
+        raise ValueError(f"lanes must be one of {', '.join(map(str, LANE_OPTIONS))}, got {lanes}")
+    return PAIR_BLOCK // lanes if lanes > 1 else 1
+
+
+@functools.cache
+def pair_thread(lanes: int):
+    """``thread(a, b)`` -> (particle, lane) of the pair-loop thread ``wp.tid() = (a, b)``: (i, 0) in a
+    plain launch of dim (n, 1); in a tiled launch, block a's thread b serves particle
+    a P + b // lanes (P = PAIR_BLOCK / lanes) as its lane b % lanes. A particle index at or beyond
+    n pads the last block: the kernels give such a thread an empty list and let it write nothing
+    (it still joins the block's reductions)."""
+    per_block = particles_per_block(lanes)
+
+    @wp.func
+    def thread(a: int, b: int) -> wp.vec2i:
+        return wp.vec2i(a * wp.static(per_block) + b // wp.static(lanes), b % wp.static(lanes))
+
+    return thread
+
+
+@functools.cache
+def lane_sum(lanes: int):
+    """``sum(x, b)``: the sum of ``x`` over the ``lanes`` threads that share thread b's particle
+    (a cooperative pair loop's partial sums; every one of them gets the sum). The block's values
+    form a (particles, lanes) tile reduced along its rows; every thread of the block must call it."""
+    per_block = particles_per_block(lanes)
+
+    @wp.func
+    def total(x: Any, b: int):
+        rows = wp.tile_reshape(wp.tile(x, preserve_type=True), shape=(wp.static(per_block), wp.static(lanes)))
+        return wp.tile_sum(rows, axis=1)[b // wp.static(lanes)]
+
+    return total
 
 
 def launch_pairs(kernel, n: int, inputs, lanes: int, device):
-    """Launch a pair-loop kernel over ``n`` particles, thread index ``(i, lane)``: one thread
-    each (``lanes`` = 1, lane 0), or one block of ``lanes`` threads each that walk the particle's
-    list together (kernels built with the same ``lanes``). On the CPU a block is one thread."""
+    """Launch a pair-loop kernel over ``n`` particles in blocks of PAIR_BLOCK threads: one thread per
+    particle (``lanes`` = 1), or ``lanes`` threads per particle that walk its list together (kernels
+    built with the same ``lanes``; `pair_thread`). On the CPU a block is one thread unless
+    ``wp.config.enable_cpu_blocks`` (the Solver then builds ``lanes`` = 1).
+
+    Blocks of 128 rather than Warp's 256: the heavy pair loops need 100 to 220 registers per
+    thread, and a multiprocessor holds whole blocks, so smaller blocks waste fewer of its 64 K
+    registers (at 168 registers, three blocks of 128 threads fit, one block of 256)."""
     if lanes > 1:
-        wp.launch_tiled(kernel, dim=[n], inputs=inputs, block_dim=lanes, device=device)
+        per_block = particles_per_block(lanes)
+        wp.launch_tiled(kernel, dim=[(n + per_block - 1) // per_block], inputs=inputs, block_dim=PAIR_BLOCK,
+                        device=device)
     else:
-        wp.launch(kernel, dim=(n, 1), inputs=inputs, device=device)
+        wp.launch(kernel, dim=(n, 1), inputs=inputs, block_dim=PAIR_BLOCK, device=device)
 
 
 class Neighbours:

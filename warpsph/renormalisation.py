@@ -57,7 +57,7 @@ import functools
 import warp as wp
 
 from .fields import Fields, mat23, mat42
-from .neighbours import lane_sum, launch_pairs
+from .neighbours import LoopBuild, lane_sum, launch_pairs, pair_thread
 from .smoothing import smoothing_funcs
 from .stress import sigma4
 
@@ -122,11 +122,12 @@ def guarded_inverse(M: wp.mat22, floor: float) -> wp.mat22:
 
 
 @functools.cache
-def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool, lanes: int = 1, dim: int = 2):
+def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool, build: LoopBuild = LoopBuild(),
+                    dim: int = 2):
     """Kernel factory: L_i (and K_i), grad U (always) and the gradients selected at build time.
 
-    ``lanes`` > 1 builds the cooperative form (`neighbours.launch_pairs`): the threads of a
-    block share one particle's list and their partial sums are reduced as tiles.
+    ``build.lanes`` > 1 builds the cooperative form (`neighbours.launch_pairs`): that many threads
+    of a block share one particle's list and their partial sums are reduced as tiles.
 
     With ``quadratic`` grad U (the strain rate, eq. 30) and the stress gradient (Riemann-sigma's
     MUSCL slopes) come from the quadratic fit; the density and pressure gradients (delta term,
@@ -134,16 +135,31 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
     term vanishes for linear fields.
     """
     _, F = smoothing_funcs(dim)
+    lanes = build.lanes
+    thread = pair_thread(lanes)
+    total = lane_sum(lanes)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(**build.kernel_options())
     def renormalise(count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32), f: Fields, h: float,
                     radius: float):
-        i, lane = wp.tid()
-        stride = int(1)
-        if wp.static(lanes > 1):
-            stride = wp.block_dim()
-        xi = f.x[i]
-        vi = f.v[i]
+        a, b = wp.tid()
+        t = wp.static(thread)(a, b)
+        n = count.shape[0]
+        i = wp.min(t[0], n - 1)  # a padding thread (t[0] >= n) reads the last particle, walks nothing
+        listed = wp.where(t[0] < n, count[i], 0)
+        # the struct's arrays unpacked once, outside the loop (`fields.particle_reader`: registers)
+        x = f.x
+        v = f.v
+        rho = f.rho
+        p = f.p
+        S = f.S
+        mass = f.mass
+        material = f.material
+        xi = x[i]
+        vi = v[i]
+        rho_i = rho[i]
+        p_i = p[i]
+        material_i = material[i]
         M = wp.mat22()
         gv = wp.mat22()
         gr = wp.vec2()
@@ -153,45 +169,49 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
         Q = wp.mat33()
         gv2 = mat23()
         gs2 = mat43()
-        si = sigma4(f.p[i], f.S[i])
-        for k in range(lane, count[i], stride):
+        si = sigma4(p_i, S[i])
+        for k in range(t[1], listed, wp.static(lanes)):
             j = index[k, i]
-            d = f.x[j] - xi
+            d = x[j] - xi
             r = wp.length(d)
-            if r < radius and f.mass[j] > 0.0 and f.material[j] == f.material[i]:
-                w = -F(r, h) * (f.mass[j] / f.rho[j])
+            if r < radius and mass[j] > 0.0 and material[j] == material_i:
+                w = -F(r, h) * (mass[j] / rho[j])
                 gW = w * d  # grad_i W_ij V_j
                 M += wp.outer(d, gW)
-                dv = f.v[j] - vi
+                dv = v[j] - vi
                 gv += wp.outer(dv, gW)
                 if wp.static(need_rho):
-                    gr += (f.rho[j] - f.rho[i]) * gW
+                    gr += (rho[j] - rho_i) * gW
                 if wp.static(need_p):
-                    gp += (f.p[j] - f.p[i]) * gW
+                    gp += (p[j] - p_i) * gW
+                dsig = wp.vec4()
                 if wp.static(need_sigma):
-                    gs += wp.outer(sigma4(f.p[j], f.S[j]) - si, gW)
+                    dsig = sigma4(p[j], S[j]) - si
+                    gs += wp.outer(dsig, gW)
                 if wp.static(quadratic):
                     q = quadratic_terms(d, h)
                     B += wp.outer(d, w * q)
                     Q += wp.outer(q, w * q)
                     gv2 += wp.outer(dv, w * q)
                     if wp.static(need_sigma):
-                        gs2 += wp.outer(sigma4(f.p[j], f.S[j]) - si, w * q)
+                        gs2 += wp.outer(dsig, w * q)
         if wp.static(lanes > 1):
-            M = lane_sum(M)
-            gv = lane_sum(gv)
+            M = wp.static(total)(M, b)
+            gv = wp.static(total)(gv, b)
             if wp.static(need_rho):
-                gr = lane_sum(gr)
+                gr = wp.static(total)(gr, b)
             if wp.static(need_p):
-                gp = lane_sum(gp)
+                gp = wp.static(total)(gp, b)
             if wp.static(need_sigma):
-                gs = lane_sum(gs)
+                gs = wp.static(total)(gs, b)
             if wp.static(quadratic):
-                B = lane_sum(B)
-                Q = lane_sum(Q)
-                gv2 = lane_sum(gv2)
+                B = wp.static(total)(B, b)
+                Q = wp.static(total)(Q, b)
+                gv2 = wp.static(total)(gv2, b)
                 if wp.static(need_sigma):
-                    gs2 = lane_sum(gs2)
+                    gs2 = wp.static(total)(gs2, b)
+        if t[0] >= n:
+            return
         L_lin = guarded_inverse(M, EIG_FLOOR)
         Li = L_lin
         Kt = wp.transpose(mat23())
@@ -217,7 +237,11 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
     return renormalise
 
 
-def launch_renormalise(scheme, nb, fields: Fields, h: float, n: int, device, lanes: int = 1):
-    k = gradient_kernel(scheme.need_grad_rho, scheme.need_grad_p, scheme.need_grad_sigma, scheme.gradient == "quadratic",
-                        lanes)
-    launch_pairs(k, n, [nb.count, nb.index, fields, h, nb.radius], lanes, device)
+def renormalise_kernel(scheme, build: LoopBuild = LoopBuild()):
+    """The renormalisation pass ``scheme`` needs."""
+    return gradient_kernel(scheme.need_grad_rho, scheme.need_grad_p, scheme.need_grad_sigma,
+                           scheme.gradient == "quadratic", build)
+
+
+def launch_renormalise(scheme, nb, fields: Fields, h: float, n: int, device, build: LoopBuild = LoopBuild()):
+    launch_pairs(renormalise_kernel(scheme, build), n, [nb.count, nb.index, fields, h, nb.radius], build.lanes, device)

@@ -47,9 +47,18 @@ def interface_traction(uL: float, sL: float, ZL: float, uR: float, sR: float, ZR
 
 
 @wp.func
+def interface_state(uL: float, sL: float, ZL: float, uR: float, sR: float, ZR: float) -> wp.vec2:
+    """(u*, s*) of `interface_velocity` and `interface_traction` for ZL + ZR > 0, through one
+    reciprocal of ZL + ZR (the pair loops' normal solves)."""
+    inv = 1.0 / (ZL + ZR)
+    return wp.vec2((ZL * uL + ZR * uR + sR - sL) * inv, (ZR * sL + ZL * sR + ZL * ZR * (uR - uL)) * inv)
+
+
+@wp.func
 def solve_pressure(uL: float, pL: float, ZL: float, uR: float, pR: float, ZR: float) -> wp.vec2:
-    """Riemann-p (eq. 22 with n from i to j): returns (U*N, p*)."""
-    return wp.vec2(interface_velocity(uL, -pL, ZL, uR, -pR, ZR), -interface_traction(uL, -pL, ZL, uR, -pR, ZR))
+    """Riemann-p (eq. 22 with n from i to j): returns (U*N, p*). The impedances are positive."""
+    star = interface_state(uL, -pL, ZL, uR, -pR, ZR)
+    return wp.vec2(star[0], -star[1])
 
 
 @wp.func
@@ -58,16 +67,16 @@ def solve_stress(e: wp.vec2, vL: wp.vec2, sigL: wp.mat22, ZlL: float, ZtL: float
     """Riemann-sigma (eq. 32-37) in the interface frame N = e, S = e rotated by +90 deg.
 
     Returns (U*N, traction_x, traction_y): the interface traction sigma* e rotated back to
-    xy. The frame is built from e directly (no angles), eq. 31's M = [e, t].
+    xy. The frame is built from e directly (no angles), eq. 31's M = [e, t]. The longitudinal
+    impedances are positive; the transverse ones may both be zero (fluids).
     """
     t = wp.vec2(-e[1], e[0])
     tL = sigL * e
     tR = sigR * e
-    uN = interface_velocity(wp.dot(vL, e), wp.dot(tL, e), ZlL, wp.dot(vR, e), wp.dot(tR, e), ZlR)
-    sN = interface_traction(wp.dot(vL, e), wp.dot(tL, e), ZlL, wp.dot(vR, e), wp.dot(tR, e), ZlR)
+    normal = interface_state(wp.dot(vL, e), wp.dot(tL, e), ZlL, wp.dot(vR, e), wp.dot(tR, e), ZlR)
     sS = interface_traction(wp.dot(vL, t), wp.dot(tL, t), ZtL, wp.dot(vR, t), wp.dot(tR, t), ZtR)
-    tr = sN * e + sS * t
-    return wp.vec3(uN, tr[0], tr[1])
+    tr = normal[1] * e + sS * t
+    return wp.vec3(normal[0], tr[0], tr[1])
 
 
 @wp.func

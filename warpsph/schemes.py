@@ -1,7 +1,9 @@
 """The interchangeable pair interactions: one ``@wp.func`` flux per scheme x MUSCL option.
 
-Every flux has the signature ``(i, j, x_ji, r, gW, Vj, f: Fields, prm: PairParams) ->
-PairFlux`` with ``gW = grad_i W_ij`` and ``x_ji = x_j - x_i``. The pair loop
+Every flux has the signature ``(a: Particle, b: Particle, x_ji, r, gW, Vj, prm: PairParams) ->
+PairFlux`` for particle a = i and its neighbour b = j, with ``gW = grad_i W_ij`` and
+``x_ji = x_j - x_i``; the scheme's ``read`` (`fields.particle_reader`) loads exactly the fields
+its flux uses, once for i before the pair loop and once per neighbour within 2h. The pair loop
 (`interactions.py`) is written once and calls the selected flux through ``wp.static``, so
 the choice is made when the kernel is built, never per pair at run time.
 
@@ -19,7 +21,7 @@ from dataclasses import dataclass
 import warp as wp
 
 from .continuity import central_density_rate, delta_diffusion, interface_density_rate
-from .fields import Fields, PairFlux, PairParams
+from .fields import PairFlux, PairParams, Particle, particle_reader
 from .renormalisation import own_weight
 from .momentum import (artificial_viscosity, central_stress_force, consistent_stress_force, interface_pressure_force,
                        interface_traction_force)
@@ -64,6 +66,7 @@ class Scheme:
     stress_pressure: bool  #: solid pressure from the stress update (eq. 6) instead of the EOS
     gradient: str = "linear"  #: renormalised gradient fit: "linear" (eq. 19-20) or "quadratic"
     momentum: str = "paper"  #: "paper" sums or the "consistent" (energy-conserving) central part
+    read: object = None  #: wp.func (k, Fields) -> Particle: the fields ``flux`` reads (`fields.particle_reader`)
 
     @property
     def consistent(self) -> bool:
@@ -78,8 +81,8 @@ class Scheme:
 
 @functools.cache
 def _pair_weights(quadratic: bool):
-    """``weights(i, j, x_ji, r, gW, f, prm)`` -> rows g_ij and g_ji, the pair weights of i's and
-    j's renormalised gradients (the quadratic fit's K terms only when it is selected).
+    """``weights(a, b, x_ji, r, gW, prm)`` -> rows g_ij and g_ji, the pair weights of the renormalised
+    gradients of particles a = i and b = j (the quadratic fit's K terms only when it is selected).
 
     Gradients are taken over a particle's own material (renormalisation.py), so the consistent
     sums apply to pairs of one material; the fluxes keep the paper's sums for mixed pairs."""
@@ -87,9 +90,9 @@ def _pair_weights(quadratic: bool):
     weight = own_weight(quadratic)
 
     @wp.func
-    def weights(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, f: Fields, prm: PairParams) -> wp.mat22:
-        g_ij = wp.static(weight)(f.L[i], f.K[i], x_ji, r, gW, prm.h)
-        g_ji = wp.static(weight)(f.L[j], f.K[j], x_ji, r, -gW, prm.h)  # q(d) is even in d
+    def weights(a: Particle, b: Particle, x_ji: wp.vec2, r: float, gW: wp.vec2, prm: PairParams) -> wp.mat22:
+        g_ij = wp.static(weight)(a.L, a.K, x_ji, r, gW, prm.h)
+        g_ji = wp.static(weight)(b.L, b.K, x_ji, r, -gW, prm.h)  # q(d) is even in d
         return wp.mat22(g_ij[0], g_ij[1], g_ji[0], g_ji[1])
 
     return weights
@@ -99,24 +102,21 @@ def _central_flux(diffusive: bool, consistent: bool, quadratic: bool):
     pair_weights = _pair_weights(quadratic)
 
     @wp.func
-    def flux(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, f: Fields, prm: PairParams) -> PairFlux:
-        m = f.materials[f.material[i]]
-        rho_i = f.rho[i]
-        v_i = f.v[i]
-        v_j = f.v[j]
-        sig_i = cauchy(f.p[i], f.S[i])
-        sig_j = cauchy(f.p[j], f.S[j])
+    def flux(a: Particle, b: Particle, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, prm: PairParams) -> PairFlux:
+        sig_i = cauchy(a.p, a.S)
+        sig_j = cauchy(b.p, b.S)
         out = PairFlux()
-        if wp.static(consistent) and f.material[j] == f.material[i]:
-            g = wp.static(pair_weights)(i, j, x_ji, r, gW, f, prm)
-            out.acc = consistent_stress_force(sig_i, g[0], sig_j, g[1], rho_i, Vj)
+        if wp.static(consistent) and b.material == a.material:
+            g = wp.static(pair_weights)(a, b, x_ji, r, gW, prm)
+            out.acc = consistent_stress_force(sig_i, g[0], sig_j, g[1], a.rho, Vj)
         else:
-            out.drho = central_density_rate(rho_i, v_i, v_j, gW, Vj)
-            out.acc = central_stress_force(sig_i, sig_j, rho_i, gW, Vj)
+            out.drho = central_density_rate(a.rho, a.v, b.v, gW, Vj)
+            out.acc = central_stress_force(sig_i, sig_j, a.rho, gW, Vj)
         if wp.static(diffusive):
-            out.drho += delta_diffusion(rho_i, f.rho[j], f.grad_rho[i], f.grad_rho[j], x_ji, r, gW, Vj,
+            m = a.props
+            out.drho += delta_diffusion(a.rho, b.rho, a.grad_rho, b.grad_rho, x_ji, r, gW, Vj,
                                         prm.delta * prm.h * m.c0)
-            out.acc += artificial_viscosity(v_i, v_j, x_ji, r, gW, Vj, rho_i, prm.alpha * prm.h * m.c0 * m.rho0)
+            out.acc += artificial_viscosity(a.v, b.v, x_ji, r, gW, Vj, a.rho, prm.alpha * prm.h * m.c0 * m.rho0)
         return out
 
     return flux
@@ -128,38 +128,38 @@ def _riemann_p_flux(muscl: str, consistent: bool, quadratic: bool):
     pu = muscl == "pu"
 
     @wp.func
-    def flux(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, f: Fields, prm: PairParams) -> PairFlux:
-        mi = f.materials[f.material[i]]
-        mj = f.materials[f.material[j]]
-        e = x_ji / r
+    def flux(a: Particle, b: Particle, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, prm: PairParams) -> PairFlux:
+        mi = a.props
+        mj = b.props
+        e = x_ji * (1.0 / r)
         d = 0.5 * x_ji
-        pL = f.p[i]
-        pR = f.p[j]
-        vL = f.v[i]
-        vR = f.v[j]
-        rhoL = f.rho[i]
-        rhoR = f.rho[j]
+        pL = a.p
+        pR = b.p
+        vL = a.v
+        vR = b.v
+        rhoL = a.rho
+        rhoR = b.rho
         if wp.static(pu):
-            pL = muscl_scalar(f.p[i], f.grad_p[i], d, f.p[j])
-            pR = muscl_scalar(f.p[j], f.grad_p[j], -d, f.p[i])
-            vL = muscl_vec2(f.v[i], f.grad_v_slope[i], d, f.v[j])
-            vR = muscl_vec2(f.v[j], f.grad_v_slope[j], -d, f.v[i])
+            pL = muscl_scalar(a.p, a.grad_p, d, b.p)
+            pR = muscl_scalar(b.p, b.grad_p, -d, a.p)
+            vL = muscl_vec2(a.v, a.grad_v_slope, d, b.v)
+            vR = muscl_vec2(b.v, b.grad_v_slope, -d, a.v)
             rhoL = eos_density(pL, mi)
             rhoR = eos_density(pR, mj)
         star = solve_pressure(wp.dot(vL, e), pL, rhoL * mi.c0, wp.dot(vR, e), pR, rhoR * mj.c0)
-        vbar = 0.5 * (f.v[i] + f.v[j])
+        vbar = 0.5 * (a.v + b.v)
         out = PairFlux()
         out.face_dv = (star[0] - wp.dot(vbar, e)) * e
-        if wp.static(consistent) and f.material[j] == f.material[i]:
-            g = wp.static(pair_weights)(i, j, x_ji, r, gW, f, prm)
-            out.acc = consistent_stress_force(cauchy(f.p[i], f.S[i]), g[0], cauchy(f.p[j], f.S[j]), g[1], f.rho[i], Vj)
-            out.acc += interface_pressure_force(star[1] - 0.5 * (f.p[i] + f.p[j]), f.rho[i], gW, Vj)
-            out.drho = interface_density_rate(f.rho[i], vbar, star[0] * e, gW, Vj)
+        if wp.static(consistent) and b.material == a.material:
+            g = wp.static(pair_weights)(a, b, x_ji, r, gW, prm)
+            out.acc = consistent_stress_force(cauchy(a.p, a.S), g[0], cauchy(b.p, b.S), g[1], a.rho, Vj)
+            out.acc += interface_pressure_force(star[1] - 0.5 * (a.p + b.p), a.rho, gW, Vj)
+            out.drho = interface_density_rate(a.rho, vbar, star[0] * e, gW, Vj)
         else:
-            out.drho = interface_density_rate(f.rho[i], f.v[i], star[0] * e, gW, Vj)
-            out.acc = interface_pressure_force(star[1], f.rho[i], gW, Vj)
+            out.drho = interface_density_rate(a.rho, a.v, star[0] * e, gW, Vj)
+            out.acc = interface_pressure_force(star[1], a.rho, gW, Vj)
             if mi.fluid == 0 and mj.fluid == 0:  # no deviatoric term in a pair with a fluid (paper IV.B)
-                out.acc += ((f.S[i] + f.S[j]) * gW) * (Vj / f.rho[i])
+                out.acc += ((a.S + b.S) * gW) * (Vj / a.rho)
         return out
 
     return flux
@@ -174,48 +174,48 @@ def _riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool):
     every = wp.vec4(1.0, 1.0, 1.0, 1.0)
 
     @wp.func
-    def flux(i: int, j: int, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, f: Fields, prm: PairParams) -> PairFlux:
-        mi = f.materials[f.material[i]]
-        mj = f.materials[f.material[j]]
-        e = x_ji / r
+    def flux(a: Particle, b: Particle, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, prm: PairParams) -> PairFlux:
+        mi = a.props
+        mj = b.props
+        e = x_ji * (1.0 / r)
         d = 0.5 * x_ji
-        sL = sigma4(f.p[i], f.S[i])
-        sR = sigma4(f.p[j], f.S[j])
-        vL = f.v[i]
-        vR = f.v[j]
-        rhoL = f.rho[i]
-        rhoR = f.rho[j]
+        sL = sigma4(a.p, a.S)
+        sR = sigma4(b.p, b.S)
+        vL = a.v
+        vR = b.v
+        rhoL = a.rho
+        rhoR = b.rho
         if wp.static(test1 or test2):
-            vL = muscl_vec2(f.v[i], f.grad_v_slope[i], d, f.v[j])
-            vR = muscl_vec2(f.v[j], f.grad_v_slope[j], -d, f.v[i])
+            vL = muscl_vec2(a.v, a.grad_v_slope, d, b.v)
+            vR = muscl_vec2(b.v, b.grad_v_slope, -d, a.v)
         if wp.static(test1):
-            rhoL = muscl_scalar(f.rho[i], f.grad_rho[i], d, f.rho[j])
-            rhoR = muscl_scalar(f.rho[j], f.grad_rho[j], -d, f.rho[i])
+            rhoL = muscl_scalar(a.rho, a.grad_rho, d, b.rho)
+            rhoR = muscl_scalar(b.rho, b.grad_rho, -d, a.rho)
             s0 = sL
-            sL = muscl_vec4(sL, f.grad_sigma[i], d, sR, wp.static(every))
-            sR = muscl_vec4(sR, f.grad_sigma[j], -d, s0, wp.static(every))
+            sL = muscl_vec4(sL, a.grad_sigma, d, sR, wp.static(every))
+            sR = muscl_vec4(sR, b.grad_sigma, -d, s0, wp.static(every))
         if wp.static(test2):
             s0 = sL
-            sL = muscl_vec4(sL, f.grad_sigma[i], d, sR, wp.static(diag))
-            sR = muscl_vec4(sR, f.grad_sigma[j], -d, s0, wp.static(diag))
+            sL = muscl_vec4(sL, a.grad_sigma, d, sR, wp.static(diag))
+            sR = muscl_vec4(sR, b.grad_sigma, -d, s0, wp.static(diag))
             rhoL = eos_density(-(sL[0] + sL[1] + sL[3]) / 3.0, mi)
             rhoR = eos_density(-(sR[0] + sR[1] + sR[3]) / 3.0, mj)
         star = solve_stress(e, vL, wp.mat22(sL[0], sL[2], sL[2], sL[1]), rhoL * mi.cl, rhoL * mi.ct,
                             vR, wp.mat22(sR[0], sR[2], sR[2], sR[1]), rhoR * mj.cl, rhoR * mj.ct)
-        vbar = 0.5 * (f.v[i] + f.v[j])
+        vbar = 0.5 * (a.v + b.v)
         traction = wp.vec2(star[1], star[2])
         out = PairFlux()
         out.face_dv = (star[0] - wp.dot(vbar, e)) * e
-        if wp.static(consistent) and f.material[j] == f.material[i]:
-            sig_i = cauchy(f.p[i], f.S[i])
-            sig_j = cauchy(f.p[j], f.S[j])
-            g = wp.static(pair_weights)(i, j, x_ji, r, gW, f, prm)
-            out.acc = consistent_stress_force(sig_i, g[0], sig_j, g[1], f.rho[i], Vj)
-            out.acc += interface_traction_force(traction - 0.5 * ((sig_i + sig_j) * e), f.rho[i], wp.dot(gW, e), Vj)
-            out.drho = interface_density_rate(f.rho[i], vbar, star[0] * e, gW, Vj)
+        if wp.static(consistent) and b.material == a.material:
+            sig_i = cauchy(a.p, a.S)
+            sig_j = cauchy(b.p, b.S)
+            g = wp.static(pair_weights)(a, b, x_ji, r, gW, prm)
+            out.acc = consistent_stress_force(sig_i, g[0], sig_j, g[1], a.rho, Vj)
+            out.acc += interface_traction_force(traction - 0.5 * ((sig_i + sig_j) * e), a.rho, wp.dot(gW, e), Vj)
+            out.drho = interface_density_rate(a.rho, vbar, star[0] * e, gW, Vj)
         else:
-            out.drho = interface_density_rate(f.rho[i], f.v[i], star[0] * e, gW, Vj)
-            out.acc = interface_traction_force(traction, f.rho[i], wp.dot(gW, e), Vj)
+            out.drho = interface_density_rate(a.rho, a.v, star[0] * e, gW, Vj)
+            out.acc = interface_traction_force(traction, a.rho, wp.dot(gW, e), Vj)
         return out
 
     return flux
@@ -241,11 +241,14 @@ def get_scheme(name: str, muscl: str = "none", gradient: str = "linear", momentu
     if gradient == "quadratic" and name not in QUADRATIC_SCHEMES:
         raise ValueError(f"gradient 'quadratic' is available for {', '.join(QUADRATIC_SCHEMES)} only")
     c, q = momentum == "consistent", gradient == "quadratic"
+    slopes = (name == "riemann_p" and muscl == "pu") or (name == "riemann_sigma" and muscl != "none")
+    read = particle_reader(grad_rho=name == "delta" or muscl == "test1", grad_p=muscl == "pu", slopes=slopes,
+                           grad_sigma=name == "riemann_sigma" and muscl != "none", L=c, K=c and q)
     if name in ("plain", "delta"):
         return Scheme(name, muscl, _central_flux(name == "delta", c, q), name == "delta", False, False, False, False,
-                      gradient, momentum)
+                      gradient, momentum, read)
     if name == "riemann_p":
         return Scheme(name, muscl, _riemann_p_flux(muscl, c, q), False, muscl == "pu", False, False, False,
-                      gradient, momentum)
+                      gradient, momentum, read)
     return Scheme(name, muscl, _riemann_sigma_flux(muscl, c, q), muscl == "test1", False, muscl != "none", True, True,
-                  gradient, momentum)
+                  gradient, momentum, read)

@@ -32,9 +32,10 @@ def smoothing_funcs(dim: int):
     a_d = float(NORMALISATION[dim])
     d = float(dim)
 
+    # q = r (1/h): in a pair loop 1/h and the powers of h are computed once, outside the loop
     @wp.func
     def W(r: float, h: float) -> float:
-        q = r / h
+        q = r * (1.0 / h)
         if q >= 2.0:
             return 0.0
         t = 1.0 - 0.5 * q
@@ -42,7 +43,7 @@ def smoothing_funcs(dim: int):
 
     @wp.func
     def F(r: float, h: float) -> float:
-        q = r / h
+        q = r * (1.0 / h)
         if q >= 2.0:
             return 0.0
         t = 1.0 - 0.5 * q

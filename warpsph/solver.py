@@ -21,10 +21,10 @@ import warp as wp
 from .boundary import Ghosts
 from .fields import PairParams, make_fields, mat23, mat42
 from .integrate import Advance, launch_advance, make_advance
-from .interactions import launch_rates
+from .interactions import launch_rates, rates_kernel
 from .model import Model, State
-from .neighbours import SKIN, Neighbours
-from .renormalisation import launch_renormalise
+from .neighbours import PAIR_BLOCK, SKIN, LoopBuild, Neighbours, particles_per_block
+from .renormalisation import launch_renormalise, renormalise_kernel
 from .schemes import Scheme
 
 
@@ -64,10 +64,25 @@ def default_lanes(device, n_real: int) -> int:
     return COOPERATIVE_LANES if wp.get_device(device).is_cuda and n_real < COOPERATIVE_BELOW else 1
 
 
+def compile_pair_loops(plans, device, max_workers: int = 8):
+    """Compile and load the two pair-loop kernels of each (scheme, LoopBuild) in ``plans`` (fused
+    stepper) in parallel threads, e.g. before a benchmark sweep builds many Solvers (each
+    otherwise compiles its own, one after the other, at its first step)."""
+    device = wp.get_device(device)
+    by_block = {}
+    for scheme, build in plans:
+        block = PAIR_BLOCK if device.is_cuda or (build.lanes > 1 and wp.config.enable_cpu_blocks) else None
+        for k in (renormalise_kernel(scheme, build), rates_kernel(scheme, build, True)):
+            by_block.setdefault(block, {})[id(k.module)] = k.module
+    for block, modules in by_block.items():
+        wp.force_load(device=device, modules=list(modules.values()), block_dim=block, max_workers=max_workers)
+
+
 class Solver:
     def __init__(self, model: Model, scheme: Scheme, *, alpha: float = 0.5, delta: float = 0.1,
                  cfl: float = 0.3, bounds=None, use_graph: bool | None = None, skin: float = SKIN,
-                 lanes: int | None = None, fused: bool = True):
+                 lanes: int | None = None, fused: bool = True, fast_math: bool = False,
+                 max_registers: int | None = None):
         self.model = model
         self.scheme = scheme
         self.cfl = float(cfl)
@@ -76,8 +91,11 @@ class Solver:
         lo, hi = (x0.min(axis=0), x0.max(axis=0)) if bounds is None else bounds
         if lanes is None:
             lanes = default_lanes(d, model.n_real)
-        if lanes < 1:
-            raise ValueError(f"lanes must be >= 1, got {lanes}")
+        particles_per_block(lanes)  # ValueError unless lanes is one of neighbours.LANE_OPTIONS
+        if not d.is_cuda and not wp.config.enable_cpu_blocks:
+            lanes = 1  # a CPU block is one thread: the lanes would be one thread doing the work of all
+        #: how the pair loops are built: lanes (threads per particle), fast math, register cap
+        self.build = LoopBuild(int(lanes), bool(fast_math), max_registers)
         self.neighbours = nb = Neighbours(model.n_total, model.n_real, model.h, lo, hi, d, skin, particle_major=lanes > 1)
         self.ghosts = Ghosts(model, nb.park)
         nb.ghost_count = self.ghosts.count  # the grid bins the live ghost slots only
@@ -96,8 +114,12 @@ class Solver:
         #: rebuild the list only when due; a graph without conditional nodes (CUDA < 12.4) rebuilds every evaluation
         self._conditional = not self.use_graph or wp.is_conditional_graph_supported()
         self.max_cl = max(m.cl for m in model.material_list)
-        self.lanes = int(lanes)  #: threads per particle in the pair loops (neighbours.launch_pairs)
         self._rebuild(model.state(), allocate=True)
+
+    @property
+    def lanes(self) -> int:
+        """Threads per particle in the pair loops (`neighbours.launch_pairs`)."""
+        return self.build.lanes
 
     def _rebuild(self, state: State, allocate: bool = False):
         """Ghost slots and neighbour list at the positions of ``state`` (``allocate``: also size the list)."""
@@ -133,9 +155,9 @@ class Solver:
             self._rebuild(state)
         self.ghosts.fill(state, self.scheme)
         f = self.fields(state)
-        launch_renormalise(self.scheme, nb, f, m.h, m.n_real, m.device, self.lanes)
+        launch_renormalise(self.scheme, nb, f, m.h, m.n_real, m.device, self.build)
         self.ghosts.mirror(f)
-        launch_rates(self.scheme, nb, f, self.prm, m.kind, m.body_force, self.rates, m.n_real, m.device, self.lanes,
+        launch_rates(self.scheme, nb, f, self.prm, m.kind, m.body_force, self.rates, m.n_real, m.device, self.build,
                      advance)
 
     # -- time stepping ---------------------------------------------------------------
