@@ -4,9 +4,9 @@
 #                                  [quadratic, consistent] accuracy row at H/dx 40 (what $OUT holds comes back on a
 #                                  timeout)
 #   tools/gpu_session.sh mini      the quick rows at H/dx 20 and 1 M only
-#   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40; at 1 M exact and
-#                                  fast math, register caps none, 168, 128; with bench_head/ (an earlier checkout)
-#                                  its rows first
+#   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40, 4 to 16 with
+#                                  register caps 168 and 128; at 1 M exact and fast math, caps none, 168, 128;
+#                                  with bench_head/ (an earlier checkout, git-excluded) its rows first
 #   tools/gpu_session.sh ncu       Nsight Compute sections of the two pair loops (riemann_sigma+test1, 1 M block,
 #                                  one thread per particle; the beam with 8 lanes), and their registers
 #   tools/gpu_session.sh order     lattice against Z-order (solver.particle_order = "morton") at H/dx 20 and 1 M
@@ -35,12 +35,14 @@ essential)
 lanes)
   if [ -d bench_head ]; then  # the step before this phase's changes (git archive <rev>, git-excluded), same machine
     (cd bench_head && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \
-      --lanes 1 32 --budget-s 60 --json "$OUT/bench_head.json" 2>&1 | tee "$OUT/bench_head.txt")
+      --lanes 1 32 --budget-s 50 --json "$OUT/bench_head.json" 2>&1 | tee "$OUT/bench_head.txt")
   fi
-  $B --beam 20 40 --sizes --schemes delta riemann_sigma+test1 --lanes 1 2 4 8 16 32 --budget-s 120 \
+  $B --beam 20 40 --sizes --schemes delta riemann_sigma+test1 --lanes 1 2 4 8 16 32 --budget-s 100 \
     --json "$OUT/bench_lanes.json" 2>&1 | tee "$OUT/bench_lanes.txt"
+  $B --beam 20 --sizes --schemes delta riemann_sigma+test1 --lanes 4 8 16 --max-registers 168 128 --budget-s 60 \
+    --json "$OUT/bench_lanes_regs.json" 2>&1 | tee "$OUT/bench_lanes_regs.txt"
   $B --beam --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 1 --math exact fast --max-registers 0 168 128 \
-    --budget-s 120 --json "$OUT/bench_regs.json" 2>&1 | tee "$OUT/bench_regs.txt" ;;
+    --budget-s 100 --json "$OUT/bench_regs.json" 2>&1 | tee "$OUT/bench_regs.txt" ;;
 ncu)
   S="--section SpeedOfLight --section Occupancy --section LaunchStats --section ComputeWorkloadAnalysis --section MemoryWorkloadAnalysis --section WarpStateStats"
   timeout 200 ncu --clock-control none -k regex:"rates|renormalise" --launch-skip 4 --launch-count 2 $S \
@@ -73,7 +75,8 @@ quick)
   WARPSPH_TEST_DEVICES=cuda:0 timeout 120 python3 -m pytest -q -k cuda tests/test_neighbours.py 2>&1 | tail -5 \
     | tee "$OUT/pytest_cuda_neighbours.txt" ;;
 tests)
-  WARPSPH_TEST_DEVICES=cuda:0 python3 -m pytest -q -k cuda tests 2>&1 | tail -15 | tee "$OUT/pytest_cuda.txt" ;;
+  WARPSPH_TEST_DEVICES=cuda:0 timeout ${TESTS_S:-400} python3 -m pytest -q --tb=short -k cuda tests 2>&1 \
+    | grep -E "^E |passed|failed|rror|^FAILED" | head -60 | tee "$OUT/pytest_cuda.txt" ;;
 bench)
   $B --beam 10 20 40 --schemes delta riemann_sigma+test1 delta:quadratic,consistent --lanes 1 32 --sizes 10000 \
     --budget-s 170 --json "$OUT/bench_small.json" 2>&1 | tee "$OUT/bench_small.txt"
