@@ -4,6 +4,9 @@
 #                                  [quadratic, consistent] accuracy row at H/dx 40 (what $OUT holds comes back on a
 #                                  timeout)
 #   tools/gpu_session.sh mini      the quick rows at H/dx 20 and 1 M only
+#   tools/gpu_session.sh verify    for a scarce machine: the CUDA list and ordering tests, then the beam (lanes 1, 4,
+#                                  8, 32) and the 1 M block (one lane), register caps none and 128, after the rows of
+#                                  bench_head/ if present
 #   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40, 4 to 16 with
 #                                  register caps 168 and 128; at 1 M exact and fast math, caps none, 168, 128;
 #                                  with bench_head/ (an earlier checkout, git-excluded) its rows first
@@ -32,6 +35,15 @@ essential)
   WARPSPH_TEST_DEVICES=cuda:0 timeout 240 python3 -m pytest -q --tb=short -k cuda tests 2>&1 \
     | grep -E "^E |passed|failed|rror" | head -40 | tee "$OUT/pytest_cuda.txt"
   VARIANTS="delta:quadratic,consistent" bash "$0" accuracy ;;
+verify)
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 170 python3 -m pytest -q --tb=short -k cuda tests/test_neighbours.py \
+    tests/test_ordering.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -40 | tee "$OUT/pytest_cuda_lists.txt"
+  if [ -d bench_head ]; then
+    (cd bench_head && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \
+      --lanes 32 --block-lanes 1 --budget-s 40 --json "$OUT/bench_head.json" 2>&1 | tee "$OUT/bench_head.txt")
+  fi
+  $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 1 4 8 32 --block-lanes 1 \
+    --max-registers 0 128 --budget-s 150 --json "$OUT/bench_verify.json" 2>&1 | tee "$OUT/bench_verify.txt" ;;
 lanes)
   if [ -d bench_head ]; then  # the step before this phase's changes (git archive <rev>, git-excluded), same machine
     (cd bench_head && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \
