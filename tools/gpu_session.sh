@@ -40,7 +40,7 @@ verify)
     tests/test_ordering.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -40 | tee "$OUT/pytest_cuda_lists.txt"
   if [ -d bench_head ]; then
     (cd bench_head && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \
-      --lanes 32 --block-lanes 1 --budget-s 40 --json "$OUT/bench_head.json" 2>&1 | tee "$OUT/bench_head.txt")
+      --lanes 1 32 --budget-s 40 --json "$OUT/bench_head.json" 2>&1 | tee "$OUT/bench_head.txt")
   fi
   $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 1 4 8 32 --block-lanes 1 \
     --max-registers 0 128 --budget-s 150 --json "$OUT/bench_verify.json" 2>&1 | tee "$OUT/bench_verify.txt" ;;
