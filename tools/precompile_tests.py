@@ -1,0 +1,42 @@
+#!/usr/bin/env python3
+"""Compile, in parallel threads, the CUDA pair loops that tests/test_neighbours.py's cooperative
+and build-option tests launch, so that a short GPU lease spends its time on the tests rather than
+on compiling their kernels one after another (Warp's kernel cache keeps them for pytest).
+
+    python tools/precompile_tests.py cuda:0
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import warp as wp
+
+from warpsph.interactions import rates_kernel
+from warpsph.neighbours import PAIR_BLOCK, LoopBuild
+from warpsph.renormalisation import renormalise_kernel
+from warpsph.schemes import get_scheme
+
+#: (scheme, lanes) of test_cooperative_pair_loops_give_the_serial_rates, plus the build-option test
+PLAN = [(("delta", "none", "quadratic", "consistent"), 32), (("riemann_sigma", "test1"), 4), (("riemann_p", "pu"), 16)]
+
+
+def main(device: str = "cuda:0"):
+    wp.config.quiet = True
+    wp.config.enable_cpu_blocks = True  # as the tests set it (a CPU smoke run)
+    wp.init()
+    t0 = time.perf_counter()
+    modules = {}
+    builds = [(get_scheme(*s), LoopBuild(n)) for s, n in PLAN] + [(get_scheme(*s), LoopBuild(1)) for s, _ in PLAN]
+    builds += [(get_scheme("riemann_sigma", "test1"), LoopBuild(1, max_registers=96)),
+               (get_scheme("riemann_sigma", "test1"), LoopBuild(1, fast_math=True))]
+    for scheme, build in builds:
+        for k in (renormalise_kernel(scheme, build), rates_kernel(scheme, build, False), rates_kernel(scheme, build, True)):
+            modules[id(k.module)] = k.module
+    wp.force_load(device=device, modules=list(modules.values()), block_dim=PAIR_BLOCK, max_workers=16)
+    print(f"{len(modules)} pair-loop modules compiled in {time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])
