@@ -4,9 +4,8 @@
 #                                  [quadratic, consistent] accuracy row at H/dx 40 (what $OUT holds comes back on a
 #                                  timeout)
 #   tools/gpu_session.sh mini      the quick rows at H/dx 20 and 1 M only
-#   tools/gpu_session.sh scarce    under 7 minutes: the CUDA lanes tests (kernels compiled in parallel first), the
-#                                  beam (lanes 1, 8, 32) and the 1 M block with register caps none and 128, then
-#                                  bench_head/'s riemann_sigma+test1 rows
+#   tools/gpu_session.sh scarce    under 4 minutes: the CUDA lanes tests (kernels compiled in parallel first), the
+#                                  beam (lanes 1, 8, 32) and the 1 M block, register caps none and 128
 #   tools/gpu_session.sh verify    for a scarce machine: the CUDA list and ordering tests, then the beam (lanes 1, 4,
 #                                  8, 32) and the 1 M block (one lane), register caps none and 128, after the rows of
 #                                  bench_head/ if present
@@ -39,15 +38,11 @@ essential)
     | grep -E "^E |passed|failed|rror" | head -40 | tee "$OUT/pytest_cuda.txt"
   VARIANTS="delta:quadratic,consistent" bash "$0" accuracy ;;
 scarce)
-  timeout 90 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 100 python3 -m pytest -q --tb=short -k "cuda and (cooperative or build_option or register_cap)" \
+  timeout 70 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 60 python3 -m pytest -q --tb=short -k "cuda and (cooperative or register_cap)" \
     tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda_lanes.txt"
-  timeout 150 $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 1 8 32 --block-lanes 1 \
-    --max-registers 0 128 --budget-s 100 --json "$OUT/bench_scarce.json" 2>&1 | tee "$OUT/bench_scarce.txt"
-  if [ -d bench_head ]; then
-    (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 80 $B --beam 20 --sizes 1000000 --schemes riemann_sigma+test1 \
-      --lanes 1 32 --budget-s 40 --json "$OUT/bench_head.json" 2>&1 | tee "$OUT/bench_head.txt")
-  fi ;;
+  timeout 110 $B --beam 20 --sizes 1000000 --schemes riemann_sigma+test1 delta --lanes 1 8 32 --block-lanes 1 \
+    --max-registers 0 128 --budget-s 60 --json "$OUT/bench_scarce.json" 2>&1 | tee "$OUT/bench_scarce.txt" ;;
 verify)
   WARPSPH_TEST_DEVICES=cuda:0 timeout 170 python3 -m pytest -q --tb=short -k cuda tests/test_neighbours.py \
     tests/test_ordering.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -40 | tee "$OUT/pytest_cuda_lists.txt"
