@@ -42,7 +42,7 @@ scarce)
   WARPSPH_TEST_DEVICES=cuda:0 timeout 60 python3 -m pytest -q --tb=short -k "cuda and (cooperative or register_cap)" \
     tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda_lanes.txt"
   timeout 110 $B --beam 20 --sizes 1000000 --schemes riemann_sigma+test1 delta --lanes 1 8 32 --block-lanes 1 \
-    --max-registers 0 128 --budget-s 60 --json "$OUT/bench_scarce.json" 2>&1 | tee "$OUT/bench_scarce.txt" ;;
+    --max-registers 0 128 --budget-s 95 --json "$OUT/bench_scarce.json" 2>&1 | tee "$OUT/bench_scarce.txt" ;;
 verify)
   WARPSPH_TEST_DEVICES=cuda:0 timeout 170 python3 -m pytest -q --tb=short -k cuda tests/test_neighbours.py \
     tests/test_ordering.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -40 | tee "$OUT/pytest_cuda_lists.txt"
