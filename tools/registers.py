@@ -1,0 +1,98 @@
+#!/usr/bin/env python3
+"""Registers and spills per thread of the two pair-loop kernels, for a CUDA architecture, without a GPU.
+
+    python tools/registers.py                                  # every variant, sm_90, lanes 1
+    python tools/registers.py --variants riemann_sigma+test1 --lanes 1 8 --max-registers 0 168 128
+
+Warp's NVRTC (shipped with the wheel; no driver needed) compiles each kernel to a cubin, whose
+``.nv.info`` attributes give the registers per thread (EIATTR_REGCOUNT) and the local-memory
+frame (EIATTR_FRAME_SIZE, the spills). With blocks of 128 threads (``neighbours.PAIR_BLOCK``) a
+multiprocessor of 64 K registers holds floor(65536 / (128 regs)) blocks (registers counted in
+steps of 8): the table's "warps/SM" column (at most 64). Occupancy is what the registers allow; shared memory and the 32-block limit
+are not counted (the pair loops of one thread per particle use no shared memory).
+"""
+
+from __future__ import annotations
+
+import argparse
+import struct
+import sys
+import tempfile
+from pathlib import Path
+
+import warp as wp
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import variant_scheme  # noqa: E402
+from warpsph.interactions import rates_kernel  # noqa: E402
+from warpsph.neighbours import PAIR_BLOCK, LoopBuild  # noqa: E402
+from warpsph.renormalisation import renormalise_kernel  # noqa: E402
+from warpsph.schemes import MUSCL_OPTIONS  # noqa: E402
+
+EIATTR = {0x2F: "registers", 0x11: "frame_bytes"}  #: EIATTR_REGCOUNT, EIATTR_FRAME_SIZE (value: symbol, count)
+REGISTERS_PER_SM = 65536
+
+
+def cubin_attributes(path: Path) -> dict:
+    """{registers, frame_bytes} of the one kernel in a cubin (its ELF ``.nv.info`` sections)."""
+    d = path.read_bytes()
+    if d[:4] != b"\x7fELF":
+        raise ValueError(f"{path} is not an ELF cubin")
+    shoff, = struct.unpack_from("<Q", d, 0x28)
+    shentsize, shnum, shstrndx = struct.unpack_from("<HHH", d, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", d, shoff + k * shentsize) for k in range(shnum)]
+    names = sections[shstrndx][4]
+    out = {}
+    for sec in sections:
+        name = d[names + sec[0]:d.index(b"\0", names + sec[0])].decode()
+        if not name.startswith(".nv.info"):
+            continue
+        p, end = sec[4], sec[4] + sec[5]
+        while p < end:
+            fmt, attr = d[p], d[p + 1]
+            if fmt == 0x04:  # EIFMT_SVAL: a 16-bit size, then the value
+                size, = struct.unpack_from("<H", d, p + 2)
+                if attr in EIATTR and size == 8:
+                    out[EIATTR[attr]] = struct.unpack_from("<II", d, p + 4)[1]
+                p += 4 + size
+            else:  # EIFMT_NVAL / EIFMT_HVAL: 4 bytes
+                p += 4
+    out.setdefault("frame_bytes", 0)
+    return out
+
+
+def kernel_attributes(kernel, arch: int, workdir: Path) -> dict:
+    kernel.module.options["block_dim"] = PAIR_BLOCK
+    paths = wp.compile_aot_module(kernel.module, arch=arch, module_dir=workdir / kernel.key, use_ptx=False)
+    return cubin_attributes(Path(paths[0]))
+
+
+def main(argv=None):
+    variants = [s if m == "none" else f"{s}+{m}" for s, ms in MUSCL_OPTIONS.items() if s != "plain" for m in ms]
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--variants", nargs="+", default=variants)
+    p.add_argument("--lanes", type=int, nargs="+", default=[1])
+    p.add_argument("--max-registers", type=int, nargs="+", default=[0], help="register caps; 0: the compiler's choice")
+    p.add_argument("--fast-math", action="store_true")
+    p.add_argument("--arch", type=int, default=90, help="compute capability x 10 (default 90: H100/H200)")
+    args = p.parse_args(argv)
+    wp.config.quiet = True
+    wp.init()
+    print(f"sm_{args.arch}, blocks of {PAIR_BLOCK} threads, warp {wp.__version__}")
+    print(f"{'variant':36s} {'lanes':>5s} {'cap':>4s} {'pass':7s} {'regs':>5s} {'spill B':>8s} {'warps/SM':>9s}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for label in args.variants:
+            scheme = variant_scheme(label)
+            for lanes in args.lanes:
+                for cap in args.max_registers:
+                    build = LoopBuild(lanes, args.fast_math, cap or None)
+                    for name, k in (("renorm", renormalise_kernel(scheme, build)), ("rates", rates_kernel(scheme, build, True))):
+                        a = kernel_attributes(k, args.arch, Path(tmp))
+                        allocated = -(-a["registers"] // 8) * 8  # registers are allocated 8 at a time per thread
+                        blocks = REGISTERS_PER_SM // (allocated * PAIR_BLOCK)
+                        print(f"{label:36s} {lanes:5d} {cap or '-':>4} {name:7s} {a['registers']:5d} {a['frame_bytes']:8d} "
+                              f"{min(64, blocks * PAIR_BLOCK // 32):9d}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
