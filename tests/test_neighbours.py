@@ -90,11 +90,12 @@ def test_list_overflow_is_reported(device):
 @pytest.mark.parametrize("scheme, lanes", [(("delta", "none", "quadratic", "consistent"), 32),
                                            (("riemann_sigma", "test1"), 4), (("riemann_p", "pu"), 16)])
 def test_cooperative_pair_loops_give_the_serial_rates(device, scheme, lanes, monkeypatch):
-    """Several threads per particle (``lanes`` of a block of PAIR_BLOCK, their partial sums reduced
-    as a tile, the list stored particle-major) = one thread per particle, to round-off: the rates,
-    and four fused steps (every lane advances the particle), ghosts of a free-slip wall included.
-    104 particles fill 3.25 blocks of 32 at 4 lanes: the last block's padding threads must write
-    nothing. On the CPU the blocks run as cooperative fibers (``wp.config.enable_cpu_blocks``;
+    """Several threads per particle (their partial sums reduced as a tile, the list stored
+    particle-major) = one thread per particle, to round-off: the rates, and four fused steps
+    (every lane advances the particle), ghosts of a free-slip wall included. At 32 lanes a block
+    serves one particle (the whole block's sum); at 4 and 16 lanes a block of 128 serves 32 and 8
+    (row sums of a tile), and 104 particles fill 3.25 blocks at 4 lanes: the last block's padding
+    threads must write nothing. On the CPU the blocks run as cooperative fibers (``wp.config.enable_cpu_blocks``;
     without it a CPU block is one thread and the Solver builds one lane)."""
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
     dx = 0.01

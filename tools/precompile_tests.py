@@ -14,7 +14,7 @@ import time
 import warp as wp
 
 from warpsph.interactions import rates_kernel
-from warpsph.neighbours import PAIR_BLOCK, LoopBuild
+from warpsph.neighbours import LoopBuild
 from warpsph.renormalisation import renormalise_kernel
 from warpsph.schemes import get_scheme
 
@@ -27,15 +27,17 @@ def main(device: str = "cuda:0"):
     wp.config.enable_cpu_blocks = True  # as the tests set it (a CPU smoke run)
     wp.init()
     t0 = time.perf_counter()
-    modules = {}
+    by_block = {}
     builds = [(get_scheme(*s), LoopBuild(n)) for s, n in PLAN] + [(get_scheme(*s), LoopBuild(1)) for s, _ in PLAN]
     builds += [(get_scheme("riemann_sigma", "test1"), LoopBuild(1, max_registers=96)),
                (get_scheme("riemann_sigma", "test1"), LoopBuild(1, fast_math=True))]
     for scheme, build in builds:
         for k in (renormalise_kernel(scheme, build), rates_kernel(scheme, build, False), rates_kernel(scheme, build, True)):
-            modules[id(k.module)] = k.module
-    wp.force_load(device=device, modules=list(modules.values()), block_dim=PAIR_BLOCK, max_workers=16)
-    print(f"{len(modules)} pair-loop modules compiled in {time.perf_counter() - t0:.0f} s")
+            by_block.setdefault(build.block_dim, {})[id(k.module)] = k.module
+    for block, modules in by_block.items():
+        wp.force_load(device=device, modules=list(modules.values()), block_dim=block, max_workers=16)
+    n = sum(map(len, by_block.values()))
+    print(f"{n} pair-loop modules compiled in {time.perf_counter() - t0:.0f} s")
 
 
 if __name__ == "__main__":

@@ -6,9 +6,9 @@
 
 Warp's NVRTC (shipped with the wheel; no driver needed) compiles each kernel to a cubin, whose
 ``.nv.info`` attributes give the registers per thread (EIATTR_REGCOUNT) and the local-memory
-frame (EIATTR_FRAME_SIZE, the spills). With blocks of 128 threads (``neighbours.PAIR_BLOCK``) a
-multiprocessor of 64 K registers holds floor(65536 / (128 regs)) blocks (registers counted in
-steps of 8): the table's "warps/SM" column (at most 64). Occupancy is what the registers allow; shared memory and the 32-block limit
+frame (EIATTR_FRAME_SIZE, the spills). With blocks of B threads (``LoopBuild.block_dim``: 128,
+or 32 at 32 lanes) a multiprocessor of 64 K registers holds floor(65536 / (B regs)) blocks
+(registers counted in steps of 8, 32 blocks at most): the table's "warps/SM" column (at most 64). Occupancy is what the registers allow; shared memory and the 32-block limit
 are not counted (the pair loops of one thread per particle use no shared memory).
 """
 
@@ -25,7 +25,7 @@ import warp as wp
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchlib import variant_scheme  # noqa: E402
 from warpsph.interactions import rates_kernel  # noqa: E402
-from warpsph.neighbours import PAIR_BLOCK, LoopBuild  # noqa: E402
+from warpsph.neighbours import LoopBuild  # noqa: E402
 from warpsph.renormalisation import renormalise_kernel  # noqa: E402
 from warpsph.schemes import MUSCL_OPTIONS  # noqa: E402
 
@@ -61,8 +61,8 @@ def cubin_attributes(path: Path) -> dict:
     return out
 
 
-def kernel_attributes(kernel, arch: int, workdir: Path) -> dict:
-    kernel.module.options["block_dim"] = PAIR_BLOCK
+def kernel_attributes(kernel, block_dim: int, arch: int, workdir: Path) -> dict:
+    kernel.module.options["block_dim"] = block_dim
     paths = wp.compile_aot_module(kernel.module, arch=arch, module_dir=workdir / kernel.key, use_ptx=False)
     return cubin_attributes(Path(paths[0]))
 
@@ -78,7 +78,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     wp.config.quiet = True
     wp.init()
-    print(f"sm_{args.arch}, blocks of {PAIR_BLOCK} threads, warp {wp.__version__}")
+    print(f"sm_{args.arch}, blocks of LoopBuild.block_dim threads (128; 32 at 32 lanes), warp {wp.__version__}")
     print(f"{'variant':36s} {'lanes':>5s} {'cap':>4s} {'pass':7s} {'regs':>5s} {'spill B':>8s} {'warps/SM':>9s}")
     with tempfile.TemporaryDirectory() as tmp:
         for label in args.variants:
@@ -87,11 +87,11 @@ def main(argv=None):
                 for cap in args.max_registers:
                     build = LoopBuild(lanes, args.fast_math, cap or None)
                     for name, k in (("renorm", renormalise_kernel(scheme, build)), ("rates", rates_kernel(scheme, build, True))):
-                        a = kernel_attributes(k, args.arch, Path(tmp))
+                        a = kernel_attributes(k, build.block_dim, args.arch, Path(tmp))
                         allocated = -(-a["registers"] // 8) * 8  # registers are allocated 8 at a time per thread
-                        blocks = REGISTERS_PER_SM // (allocated * PAIR_BLOCK)
+                        blocks = min(32, REGISTERS_PER_SM // (allocated * build.block_dim))  # 32 blocks/SM at most
                         print(f"{label:36s} {lanes:5d} {cap or '-':>4} {name:7s} {a['registers']:5d} {a['frame_bytes']:8d} "
-                              f"{min(64, blocks * PAIR_BLOCK // 32):9d}", flush=True)
+                              f"{min(64, blocks * build.block_dim // 32):9d}", flush=True)
 
 
 if __name__ == "__main__":

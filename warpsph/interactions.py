@@ -44,8 +44,8 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, di
     consistent = scheme.consistent
     weight = own_weight(scheme.gradient == "quadratic")
     lanes = build.lanes
-    thread = pair_thread(lanes)
-    total = lane_sum(lanes)
+    thread = pair_thread(build)
+    total = lane_sum(build)
 
     @wp.kernel(**build.kernel_options())
     def rates(
@@ -139,4 +139,4 @@ def launch_rates(scheme, nb, fields: Fields, prm: PairParams, kind, body_force, 
     launch_pairs(rates_kernel(scheme, build, adv is not None), n,
                  [nb.count, nb.index, fields, prm, kind, wp.vec2(*body_force), rates.drho, rates.dv, rates.dS, rates.dp,
                   adv if adv is not None else Advance()],
-                 build.lanes, device)
+                 build, device)

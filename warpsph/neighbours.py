@@ -138,7 +138,7 @@ def _mark_built(x: wp.array(dtype=wp.vec2), x_ref: wp.array(dtype=wp.vec2), flag
         builds[0] = builds[0] + 1
 
 
-#: threads per block of a cooperative pair loop (``lanes`` > 1): PAIR_BLOCK / lanes particles per block
+#: threads per block of a pair loop, but at 32 lanes (`LoopBuild.block_dim`)
 PAIR_BLOCK = 128
 LANE_OPTIONS = (1, 2, 4, 8, 16, 32)  #: threads per particle a pair loop can be built with
 
@@ -158,9 +158,25 @@ class LoopBuild:
     max_registers: int | None = None
 
     def __post_init__(self):
-        particles_per_block(self.lanes)
+        if self.lanes not in LANE_OPTIONS:
+            raise ValueError(f"lanes must be one of {', '.join(map(str, LANE_OPTIONS))}, got {self.lanes}")
         if self.max_registers is not None and not 16 <= self.max_registers <= 255:
             raise ValueError(f"max_registers must be in 16..255, got {self.max_registers}")
+
+    @property
+    def block_dim(self) -> int:
+        """Threads per block: PAIR_BLOCK (128), or at 32 lanes one block of 32 per particle, whose
+        reduction stays inside one warp (the form the lanes default was measured with).
+
+        128 rather than Warp's 256: the heavy pair loops need 100 to 220 registers per thread and
+        a multiprocessor holds whole blocks, so smaller blocks waste fewer of its 64 K registers
+        (at 168 registers three blocks of 128 fit, one of 256)."""
+        return 32 if self.lanes == 32 else PAIR_BLOCK
+
+    @property
+    def per_block(self) -> int:
+        """Particles one block serves (a plain launch of one thread per particle: 1 per "row")."""
+        return self.block_dim // self.lanes if self.lanes > 1 else 1
 
     def kernel_options(self) -> dict:
         """Keyword arguments of ``wp.kernel`` for a pair-loop kernel (``module="unique"``)."""
@@ -170,21 +186,14 @@ class LoopBuild:
         return o
 
 
-def particles_per_block(lanes: int) -> int:
-    """Particles one block of a pair loop serves (one per thread without lanes)."""
-    if lanes not in LANE_OPTIONS:
-        raise ValueError(f"lanes must be one of {', '.join(map(str, LANE_OPTIONS))}, got {lanes}")
-    return PAIR_BLOCK // lanes if lanes > 1 else 1
-
-
 @functools.cache
-def pair_thread(lanes: int):
+def pair_thread(build: LoopBuild):
     """``thread(a, b)`` -> (particle, lane) of the pair-loop thread ``wp.tid() = (a, b)``: (i, 0) in a
     plain launch of dim (n, 1); in a tiled launch, block a's thread b serves particle
-    a P + b // lanes (P = PAIR_BLOCK / lanes) as its lane b % lanes. A particle index at or beyond
+    a P + b // lanes (P = ``build.per_block``) as its lane b % lanes. A particle index at or beyond
     n pads the last block: the kernels give such a thread an empty list and let it write nothing
     (it still joins the block's reductions)."""
-    per_block = particles_per_block(lanes)
+    per_block, lanes = build.per_block, build.lanes
 
     @wp.func
     def thread(a: int, b: int) -> wp.vec2i:
@@ -194,35 +203,33 @@ def pair_thread(lanes: int):
 
 
 @functools.cache
-def lane_sum(lanes: int):
+def lane_sum(build: LoopBuild):
     """``sum(x, b)``: the sum of ``x`` over the ``lanes`` threads that share thread b's particle
-    (a cooperative pair loop's partial sums; every one of them gets the sum). The block's values
-    form a (particles, lanes) tile reduced along its rows; every thread of the block must call it."""
-    per_block = particles_per_block(lanes)
+    (a cooperative pair loop's partial sums; every one of them gets the sum); every thread of the
+    block must call it. One particle per block: the block's tile sum. Several: the block's values
+    form a (particles, lanes) tile, reduced along its rows."""
+    per_block, lanes = build.per_block, build.lanes
 
     @wp.func
     def total(x: Any, b: int):
+        if wp.static(per_block == 1):
+            return wp.tile_sum(wp.tile(x, preserve_type=True))[0]
         rows = wp.tile_reshape(wp.tile(x, preserve_type=True), shape=(wp.static(per_block), wp.static(lanes)))
         return wp.tile_sum(rows, axis=1)[b // wp.static(lanes)]
 
     return total
 
 
-def launch_pairs(kernel, n: int, inputs, lanes: int, device):
-    """Launch a pair-loop kernel over ``n`` particles in blocks of PAIR_BLOCK threads: one thread per
-    particle (``lanes`` = 1), or ``lanes`` threads per particle that walk its list together (kernels
-    built with the same ``lanes``; `pair_thread`). On the CPU a block is one thread unless
-    ``wp.config.enable_cpu_blocks`` (the Solver then builds ``lanes`` = 1).
-
-    Blocks of 128 rather than Warp's 256: the heavy pair loops need 100 to 220 registers per
-    thread, and a multiprocessor holds whole blocks, so smaller blocks waste fewer of its 64 K
-    registers (at 168 registers, three blocks of 128 threads fit, one block of 256)."""
-    if lanes > 1:
-        per_block = particles_per_block(lanes)
-        wp.launch_tiled(kernel, dim=[(n + per_block - 1) // per_block], inputs=inputs, block_dim=PAIR_BLOCK,
-                        device=device)
+def launch_pairs(kernel, n: int, inputs, build: LoopBuild, device):
+    """Launch a pair-loop kernel (built with ``build``) over ``n`` particles in blocks of
+    ``build.block_dim`` threads: one thread per particle (``lanes`` = 1), or ``lanes`` threads per
+    particle that walk its list together (`pair_thread`). On the CPU a block is one thread unless
+    ``wp.config.enable_cpu_blocks`` (the Solver then takes ``lanes`` = 1)."""
+    if build.lanes > 1:
+        wp.launch_tiled(kernel, dim=[(n + build.per_block - 1) // build.per_block], inputs=inputs,
+                        block_dim=build.block_dim, device=device)
     else:
-        wp.launch(kernel, dim=(n, 1), inputs=inputs, block_dim=PAIR_BLOCK, device=device)
+        wp.launch(kernel, dim=(n, 1), inputs=inputs, block_dim=build.block_dim, device=device)
 
 
 class Neighbours:

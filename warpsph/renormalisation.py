@@ -136,8 +136,8 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
     """
     _, F = smoothing_funcs(dim)
     lanes = build.lanes
-    thread = pair_thread(lanes)
-    total = lane_sum(lanes)
+    thread = pair_thread(build)
+    total = lane_sum(build)
 
     @wp.kernel(**build.kernel_options())
     def renormalise(count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32), f: Fields, h: float,
@@ -244,4 +244,4 @@ def renormalise_kernel(scheme, build: LoopBuild = LoopBuild()):
 
 
 def launch_renormalise(scheme, nb, fields: Fields, h: float, n: int, device, build: LoopBuild = LoopBuild()):
-    launch_pairs(renormalise_kernel(scheme, build), n, [nb.count, nb.index, fields, h, nb.radius], build.lanes, device)
+    launch_pairs(renormalise_kernel(scheme, build), n, [nb.count, nb.index, fields, h, nb.radius], build, device)

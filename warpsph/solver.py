@@ -23,7 +23,7 @@ from .fields import PairParams, make_fields, mat23, mat42
 from .integrate import Advance, launch_advance, make_advance
 from .interactions import launch_rates, rates_kernel
 from .model import Model, State
-from .neighbours import PAIR_BLOCK, SKIN, LoopBuild, Neighbours, particles_per_block
+from .neighbours import SKIN, LoopBuild, Neighbours
 from .renormalisation import launch_renormalise, renormalise_kernel
 from .schemes import Scheme
 
@@ -71,7 +71,7 @@ def compile_pair_loops(plans, device, max_workers: int = 8):
     device = wp.get_device(device)
     by_block = {}
     for scheme, build in plans:
-        block = PAIR_BLOCK if device.is_cuda or (build.lanes > 1 and wp.config.enable_cpu_blocks) else None
+        block = build.block_dim if device.is_cuda or (build.lanes > 1 and wp.config.enable_cpu_blocks) else None
         for k in (renormalise_kernel(scheme, build), rates_kernel(scheme, build, True)):
             by_block.setdefault(block, {})[id(k.module)] = k.module
     for block, modules in by_block.items():
@@ -91,7 +91,7 @@ class Solver:
         lo, hi = (x0.min(axis=0), x0.max(axis=0)) if bounds is None else bounds
         if lanes is None:
             lanes = default_lanes(d, model.n_real)
-        particles_per_block(lanes)  # ValueError unless lanes is one of neighbours.LANE_OPTIONS
+        LoopBuild(lanes, bool(fast_math), max_registers)  # ValueError on bad options, on the CPU too
         if not d.is_cuda and not wp.config.enable_cpu_blocks:
             lanes = 1  # a CPU block is one thread: the lanes would be one thread doing the work of all
         #: how the pair loops are built: lanes (threads per particle), fast math, register cap
