@@ -62,10 +62,8 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, di
         adv: Advance,
     ):
         a, b = wp.tid()
-        t = wp.static(thread)(a, b)
-        n = count.shape[0]
-        i = wp.min(t[0], n - 1)  # a padding thread (t[0] >= n) reads the last particle, walks nothing
-        listed = wp.where(t[0] < n, count[i], 0)
+        t = wp.static(thread)(a, b, count)  # (i, lane, listed, real): a padding thread walks nothing
+        i = t[0]
         # the struct's arrays unpacked once, outside the loop (`fields.particle_reader`: registers)
         x = f.x
         v = f.v
@@ -92,7 +90,7 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, di
         acc_rho = float(0.0)
         acc = wp.vec2()
         face = wp.mat22()
-        for k in range(t[1], listed, wp.static(lanes)):
+        for k in range(t[1], t[2], wp.static(lanes)):
             j = index[k, i]
             x_ji = x[j] - xi
             r = wp.length(x_ji)
@@ -111,7 +109,7 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, di
             acc = wp.static(total)(acc, b)
             if wp.static(faces):
                 face = wp.static(total)(face, b)
-        if t[0] >= n:
+        if t[3] == 0:
             return
         gv = f.grad_v[i] + face
         if wp.static(consistent):

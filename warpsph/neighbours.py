@@ -188,16 +188,21 @@ class LoopBuild:
 
 @functools.cache
 def pair_thread(build: LoopBuild):
-    """``thread(a, b)`` -> (particle, lane) of the pair-loop thread ``wp.tid() = (a, b)``: (i, 0) in a
-    plain launch of dim (n, 1); in a tiled launch, block a's thread b serves particle
-    a P + b // lanes (P = ``build.per_block``) as its lane b % lanes. A particle index at or beyond
-    n pads the last block: the kernels give such a thread an empty list and let it write nothing
-    (it still joins the block's reductions)."""
+    """``thread(a, b, count) -> (i, lane, listed, real)`` of the pair-loop thread ``wp.tid() = (a, b)``
+    over a list with ``count`` entries per particle: (i, 0) in a plain launch of dim (n, 1); in a
+    tiled launch, block a's thread b serves particle a P + b // lanes (P = ``build.per_block``) as
+    its lane b % lanes. A particle index at or beyond n pads the last block: such a thread gets the
+    last particle's index, an empty list (``listed`` = 0) and ``real`` = 0; it joins the block's
+    reductions and writes nothing."""
     per_block, lanes = build.per_block, build.lanes
 
     @wp.func
-    def thread(a: int, b: int) -> wp.vec2i:
-        return wp.vec2i(a * wp.static(per_block) + b // wp.static(lanes), b % wp.static(lanes))
+    def thread(a: int, b: int, count: wp.array(dtype=wp.int32)) -> wp.vec4i:
+        k = a * wp.static(per_block) + b // wp.static(lanes)
+        n = count.shape[0]
+        i = wp.min(k, n - 1)
+        real = int(k < n)
+        return wp.vec4i(i, b % wp.static(lanes), count[i] * real, real)
 
     return thread
 

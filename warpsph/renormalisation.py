@@ -143,10 +143,8 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
     def renormalise(count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32), f: Fields, h: float,
                     radius: float):
         a, b = wp.tid()
-        t = wp.static(thread)(a, b)
-        n = count.shape[0]
-        i = wp.min(t[0], n - 1)  # a padding thread (t[0] >= n) reads the last particle, walks nothing
-        listed = wp.where(t[0] < n, count[i], 0)
+        t = wp.static(thread)(a, b, count)  # (i, lane, listed, real): a padding thread walks nothing
+        i = t[0]
         # the struct's arrays unpacked once, outside the loop (`fields.particle_reader`: registers)
         x = f.x
         v = f.v
@@ -170,7 +168,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
         gv2 = mat23()
         gs2 = mat43()
         si = sigma4(p_i, S[i])
-        for k in range(t[1], listed, wp.static(lanes)):
+        for k in range(t[1], t[2], wp.static(lanes)):
             j = index[k, i]
             d = x[j] - xi
             r = wp.length(d)
@@ -210,7 +208,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
                 gv2 = wp.static(total)(gv2, b)
                 if wp.static(need_sigma):
                     gs2 = wp.static(total)(gs2, b)
-        if t[0] >= n:
+        if t[3] == 0:
             return
         L_lin = guarded_inverse(M, EIG_FLOOR)
         Li = L_lin
