@@ -4,6 +4,7 @@
 #                                  [quadratic, consistent] accuracy row at H/dx 40 (what $OUT holds comes back on a
 #                                  timeout)
 #   tools/gpu_session.sh mini      the quick rows at H/dx 20 and 1 M only
+#   tools/gpu_session.sh minimal   under 3 minutes: the CUDA lanes tests, then the beam with 8 and 32 lanes
 #   tools/gpu_session.sh scarce    under 4 minutes: the CUDA lanes tests (kernels compiled in parallel first), the
 #                                  beam (lanes 1, 8, 32) and the 1 M block, register caps none and 128
 #   tools/gpu_session.sh verify    for a scarce machine: the CUDA list and ordering tests, then the beam (lanes 1, 4,
@@ -37,6 +38,12 @@ essential)
   WARPSPH_TEST_DEVICES=cuda:0 timeout 240 python3 -m pytest -q --tb=short -k cuda tests 2>&1 \
     | grep -E "^E |passed|failed|rror" | head -40 | tee "$OUT/pytest_cuda.txt"
   VARIANTS="delta:quadratic,consistent" bash "$0" accuracy ;;
+minimal)
+  timeout 70 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 60 python3 -m pytest -q --tb=short -k "cuda and (cooperative or register_cap)" \
+    tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda_lanes.txt"
+  timeout 50 $B --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 32 --budget-s 40 \
+    --json "$OUT/bench_minimal.json" 2>&1 | tee "$OUT/bench_minimal.txt" ;;
 scarce)
   timeout 70 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
   WARPSPH_TEST_DEVICES=cuda:0 timeout 60 python3 -m pytest -q --tb=short -k "cuda and (cooperative or register_cap)" \
