@@ -61,10 +61,11 @@ def particle_reader(grad_rho: bool = False, grad_p: bool = False, slopes: bool =
     -> Particle``: the state, material and the gradients selected at build time (``slopes``: the
     MUSCL velocity slopes; ``L``, ``K``: the gradient's pair weights) from the arrays of `Fields`.
 
-    It takes the arrays, not the `Fields` struct: a pair loop unpacks the struct's arrays once, before
-    its loop (`unpack`), because reading a struct parameter's arrays inside the loop, or passing the
-    struct to a function there, keeps far more registers live on CUDA (a test loop over eight arrays:
-    94 registers per thread against 56)."""
+    It takes the arrays, not the `Fields` struct: the pair loops (`interactions.rates_kernel`,
+    `renormalisation.gradient_kernel`) unpack the struct's arrays into locals once, before their
+    loop, because reading a struct parameter's arrays inside the loop, or passing the struct to a
+    function there, keeps far more registers live on CUDA (a test loop over eight arrays: 94
+    registers per thread against 56; docs/PERFORMANCE.md item 11)."""
 
     @wp.func
     def read(k: int, v: wp.array(dtype=wp.vec2), rho: wp.array(dtype=float), p: wp.array(dtype=float),
