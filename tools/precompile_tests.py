@@ -13,10 +13,9 @@ import time
 
 import warp as wp
 
-from warpsph.interactions import rates_kernel
 from warpsph.neighbours import LoopBuild
-from warpsph.renormalisation import renormalise_kernel
 from warpsph.schemes import get_scheme
+from warpsph.solver import compile_pair_loops
 
 #: (scheme, lanes) of test_cooperative_pair_loops_give_the_serial_rates, plus the build-option test
 PLAN = [(("delta", "none", "quadratic", "consistent"), 32), (("riemann_sigma", "test1"), 4), (("riemann_p", "pu"), 16)]
@@ -27,17 +26,12 @@ def main(device: str = "cuda:0"):
     wp.config.enable_cpu_blocks = True  # as the tests set it (a CPU smoke run)
     wp.init()
     t0 = time.perf_counter()
-    by_block = {}
     builds = [(get_scheme(*s), LoopBuild(n)) for s, n in PLAN] + [(get_scheme(*s), LoopBuild(1)) for s, _ in PLAN]
     builds += [(get_scheme("riemann_sigma", "test1"), LoopBuild(1, max_registers=96)),
                (get_scheme("riemann_sigma", "test1"), LoopBuild(1, fast_math=True))]
-    for scheme, build in builds:
-        for k in (renormalise_kernel(scheme, build), rates_kernel(scheme, build, False), rates_kernel(scheme, build, True)):
-            by_block.setdefault(build.block_dim, {})[id(k.module)] = k.module
-    for block, modules in by_block.items():
-        wp.force_load(device=device, modules=list(modules.values()), block_dim=block, max_workers=16)
-    n = sum(map(len, by_block.values()))
-    print(f"{n} pair-loop modules compiled in {time.perf_counter() - t0:.0f} s")
+    compile_pair_loops(builds, device, max_workers=16, stored=True)
+    n = len(builds)
+    print(f"the pair loops of {n} builds compiled in {time.perf_counter() - t0:.0f} s")
 
 
 if __name__ == "__main__":

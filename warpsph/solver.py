@@ -15,6 +15,8 @@ a check launch first (the first evaluation of ``step`` and of ``advance``).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import warp as wp
 
@@ -64,15 +66,19 @@ def default_lanes(device, n_real: int) -> int:
     return COOPERATIVE_LANES if wp.get_device(device).is_cuda and n_real < COOPERATIVE_BELOW else 1
 
 
-def compile_pair_loops(plans, device, max_workers: int = 8):
+def compile_pair_loops(plans, device, max_workers: int = 8, stored: bool = False):
     """Compile and load the two pair-loop kernels of each (scheme, LoopBuild) in ``plans`` (fused
-    stepper) in parallel threads, e.g. before a benchmark sweep builds many Solvers (each
-    otherwise compiles its own, one after the other, at its first step)."""
+    stepper; ``stored``: also the rates pass that stores its rates, as ``Solver.evaluate`` without
+    an advance launches it) in parallel threads, e.g. before a benchmark sweep builds many Solvers
+    (each otherwise compiles its own, one after the other, at its first step)."""
     device = wp.get_device(device)
     by_block = {}
     for scheme, build in plans:
         block = build.block_dim if device.is_cuda or (build.lanes > 1 and wp.config.enable_cpu_blocks) else None
-        for k in (renormalise_kernel(scheme, build), rates_kernel(scheme, build, True)):
+        kernels = [renormalise_kernel(scheme, build), rates_kernel(scheme, build, True)]
+        if stored:
+            kernels.append(rates_kernel(scheme, build, False))
+        for k in kernels:
             by_block.setdefault(block, {})[id(k.module)] = k.module
     for block, modules in by_block.items():
         wp.force_load(device=device, modules=list(modules.values()), block_dim=block, max_workers=max_workers)
@@ -91,12 +97,12 @@ class Solver:
         lo, hi = (x0.min(axis=0), x0.max(axis=0)) if bounds is None else bounds
         if lanes is None:
             lanes = default_lanes(d, model.n_real)
-        LoopBuild(lanes, bool(fast_math), max_registers)  # ValueError on bad options, on the CPU too
-        if not d.is_cuda and not wp.config.enable_cpu_blocks:
-            lanes = 1  # a CPU block is one thread: the lanes would be one thread doing the work of all
-        #: how the pair loops are built: lanes (threads per particle), fast math, register cap
+        #: how the pair loops are built: lanes (threads per particle), fast math, register cap (ValueError if bad)
         self.build = LoopBuild(int(lanes), bool(fast_math), max_registers)
-        self.neighbours = nb = Neighbours(model.n_total, model.n_real, model.h, lo, hi, d, skin, particle_major=lanes > 1)
+        if not d.is_cuda and not wp.config.enable_cpu_blocks:  # a CPU block is one thread: it would do every lane's work
+            self.build = dataclasses.replace(self.build, lanes=1)
+        self.neighbours = nb = Neighbours(model.n_total, model.n_real, model.h, lo, hi, d, skin,
+                                          particle_major=self.lanes > 1)
         self.ghosts = Ghosts(model, nb.park)
         nb.ghost_count = self.ghosts.count  # the grid bins the live ghost slots only
         self.scratch = Scratch(model.n_total, d, scheme.gradient == "quadratic")
