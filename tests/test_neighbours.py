@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from helpers import block_model, lattice
+from helpers import STEEL, block_model, lattice
 from warpsph.model import FREE, PRESCRIBED, Wall
 from warpsph.neighbours import neighbour_lists
 from warpsph.schemes import get_scheme
@@ -214,3 +214,42 @@ def test_run_with_the_skin_list_equals_rebuilding_every_evaluation(device, graph
         out[skin] = a.x.numpy()[: len(x)], solver.neighbours.rebuilds()
     assert 3 <= out[0.3][1] < out[0.0][1]
     assert np.allclose(out[0.3][0], out[0.0][0], rtol=0, atol=1e-6 * dx)
+
+
+def test_the_step_start_decision_serves_the_midpoint(device):
+    """One rebuild decision per step: two particles rush head-on, a pair beyond the list radius
+    at the build. After step 1 each is 0.21 dx from where the list was built (below skin/2 =
+    0.225 dx), and step 2's midpoint brings them within 2h. The end-of-step look-ahead (plus
+    dt/2 |U| = 0.105 dx) must rebuild at step 2's start: then the midpoint rates equal those of a
+    fresh list (they fail without the look-ahead, the pair missing). A half step of dt/2 |U| >= skin/2,
+    which no list kept for a whole step can serve, is reported as a stale list."""
+    dx = 0.01
+    x = lattice(12, 8, dx)
+    A, B = 4 * 8 + 3, 7 * 8 + 5  # columns 4 and 7, rows 3 and 5: lattice offset (3, 2)
+    h = 1.5 * dx  # block_model's
+    radius = 2.0 * h
+    e = (x[B] - x[A]) / np.linalg.norm(x[B] - x[A])
+    x[B] = x[A] + (radius + 0.3 * h + 0.01 * dx) * e  # just beyond the list radius 2h + skin
+    model = block_model(x, dx, device)
+    assert model.h == h
+    dt = 0.1 * h / STEEL.cl
+    for step_dx, stale in ((0.21, False), (0.5, True)):
+        v = np.zeros_like(x)
+        v[A], v[B] = step_dx * dx / dt * e, -step_dx * dx / dt * e
+        solver = Solver(model, get_scheme("delta"), fused=False)
+        solver.set_dt(dt)
+        a, b = model.state(v=v), model.state()
+        solver.step(a, b)
+        solver.step(b, a, check=False)
+        lost = solver.neighbours.overflow()
+        if stale:
+            assert lost is not None and "half the list skin" in lost
+            continue
+        mid = solver.mid.x.numpy()
+        assert np.linalg.norm(mid[A] - mid[B]) < radius - 0.1 * dx  # the pair is inside 2h at the midpoint
+        got = [arr.numpy()[: len(x)].copy() for arr in (solver.rates.drho, solver.rates.dv, solver.rates.dS)]
+        fresh = Solver(model, get_scheme("delta"), skin=0.0)
+        ref = _rates(fresh, solver.mid)[:3]
+        for g, r in zip(got, ref):
+            assert np.allclose(g, r, rtol=1e-6, atol=1e-6 * np.abs(r).max())
+        assert lost is None and solver.neighbours.rebuilds() == 2  # step 1's start (the first build) and step 2's

@@ -13,9 +13,12 @@ replayed with a new dt. The update of one particle is a ``@wp.func`` (`advance_f
 stepper calls it from the end of the rates pass (`interactions.py`, fused: the rates never
 reach memory); the kernel here applies it to stored rates.
 
-The advance also does the neighbour list's displacement check on the positions it writes: it
-sets the list's rebuild flag when a particle has moved half the skin since the list was built
-(`neighbours.py`), so the evaluation of a state written here needs no check launch of its own.
+The advance also does the neighbour list's skin test on the state it writes (`neighbours.py`).
+At the end of a step it sets the list's rebuild flag when a particle's displacement since the
+build plus the half step dt/2 |U| it will move to the next midpoint reaches half the skin, so
+the next step's evaluations need no check launch of their own. At the midpoint it evaluates the
+same bound for the state the step started from (after a rebuild there: dt/2 |U| alone) and
+records a stale list if it reaches half the skin.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import functools
 import warp as wp
 
 from .model import PRESCRIBED, MaterialProps
-from .neighbours import flag_if_moved
+from .neighbours import STALE_TOLERANCE, flag_if_due
 
 
 @wp.struct
@@ -54,19 +57,27 @@ class Advance:
     p_out: wp.array(dtype=float)
     S_out: wp.array(dtype=wp.mat22)
     x_ref: wp.array(dtype=wp.vec2)  #: positions at the neighbour list's last build [m]
-    limit2: float  #: (skin / 2)^2 [m^2]
-    flag: wp.array(dtype=wp.int32)  #: the list's rebuild flag, set when |x_out - x_ref|^2 >= limit2
+    limit: float  #: the skin test's threshold, skin / 2 [m] (`neighbours.flag_if_due`)
+    flag: wp.array(dtype=wp.int32)  #: slot 0: the list's rebuild flag (end of a step); else its stale-list record
+    slot: int
 
 
-def make_advance(model, base, v_eval, dt, factor, out, nb) -> Advance:
-    """The launch ``out = base + factor dt rates``; ``nb``: the neighbour list whose flag it sets."""
+def make_advance(model, base, v_eval, dt, factor, out, nb, end_of_step: bool) -> Advance:
+    """The launch ``out = base + factor dt rates``; ``nb``: the neighbour list it tests. ``end_of_step``:
+    ``out`` starts the next step, whose rebuild the test decides (look-ahead dt/2); else ``out`` is a
+    midpoint, which must lie within half the skin (a skin of 0 rebuilds there: no test)."""
     a = Advance()
     a.x0, a.u, a.v, a.e, a.p, a.S = model.x0, base.u, base.v, base.e, base.p, base.S
     a.v_eval, a.dt, a.factor = v_eval, dt, float(factor)
     a.kind, a.v_prescribed, a.material, a.materials = model.kind, model.v_prescribed, model.material, model.materials
     a.x_out, a.u_out, a.v_out, a.rho_out = out.x, out.u, out.v, out.rho
     a.e_out, a.p_out, a.S_out = out.e, out.p, out.S
-    a.x_ref, a.limit2, a.flag = nb.x_ref, nb.limit2, nb.flag
+    a.x_ref = nb.x_ref
+    if end_of_step:
+        a.limit, a.flag, a.slot = nb.limit, nb.flag, 0
+    else:
+        a.limit = nb.limit * (1.0 + STALE_TOLERANCE) if nb.skin > 0 else float("inf")
+        a.flag, a.slot = nb.needed, 2
     return a
 
 
@@ -78,17 +89,25 @@ def advance_func(stress_pressure: bool):
     def advance(a: Advance, i: int, drho: float, dv: wp.vec2, dS: wp.mat22, dp: float):
         c = a.dt[0] * a.factor
         un = a.u[i]
+        vn = wp.vec2()
         if a.kind[i] == PRESCRIBED:
-            vp = a.v_prescribed[i]
-            un = un + c * vp
-            a.v_out[i] = vp
+            vn = a.v_prescribed[i]
+            un = un + c * vn
         else:
             un = un + c * a.v_eval[i]
-            a.v_out[i] = a.v[i] + c * dv
+            vn = a.v[i] + c * dv
+        a.v_out[i] = vn
         a.u_out[i] = un
         xn = a.x0[i] + un
         a.x_out[i] = xn
-        flag_if_moved(xn, a.x_ref[i], a.limit2, a.flag)
+        xt = xn
+        vt = vn
+        if a.slot != 0:  # a midpoint: the bound of the state its step started from
+            xt = a.x0[i] + a.u[i]
+            vt = a.v[i]
+            if a.kind[i] == PRESCRIBED:
+                vt = a.v_prescribed[i]
+        flag_if_due(xt, a.x_ref[i], vt, a.dt[0], a.limit, a.flag, a.slot)
         m = a.materials[a.material[i]]
         en = a.e[i] + c * drho / m.rho0
         a.e_out[i] = en

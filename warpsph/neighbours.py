@@ -13,12 +13,20 @@ binned.
 The pair loops do not query the grid: they walk a stored list of every point within
 ``2h + skin`` of a real particle, built at some positions ``x_ref``. While no real particle
 has moved more than ``skin / 2`` from ``x_ref`` (ghosts move with their sources: the walls
-do not move), every pair closer than 2h is in the list, so the list serves many steps. The
-check runs on the device and sets a flag: inside the time integrator's advance, on the
-positions it writes (`integrate.py`), and as a launch of its own (`check`) on a state the host
-wrote. The rebuild runs under ``wp.capture_if`` (a conditional node of the step's CUDA graph),
-so the time loop stays free of host synchronisation. ``skin = 0`` rebuilds before every
-evaluation.
+do not move), every pair closer than 2h is in the list, so the list serves many steps.
+
+The decision is taken once per time step, for both of its evaluations: at the start of a
+step the list is rebuilt if some particle's displacement from ``x_ref`` plus the distance it
+will move to the step's midpoint, ``dt/2 |U|``, reaches ``skin / 2`` (`flag_if_due`). By the
+triangle inequality the midpoint state is then within ``skin / 2`` of ``x_ref`` too, and its
+evaluation needs no test of its own. The test runs on the device and sets a flag: inside the
+time integrator's advance, on the positions and velocities it writes at the end of a step
+(`integrate.py`), and as a launch of its own (`check`) on a state the host wrote. The rebuild
+runs under ``wp.capture_if`` (a conditional node of the step's CUDA graph), so the time loop
+stays free of host synchronisation. The advance to the midpoint verifies the promise: a
+particle that moved ``skin / 2`` or more (a list rebuilt at the step start and a half step
+of ``dt/2 |U| >= skin/2``, far beyond any acoustic CFL) is reported by `overflow` as a stale
+list. ``skin = 0`` rebuilds before every evaluation.
 
 Each particle's list is sorted by neighbour index, and the pair loops skip the listed points
 beyond 2h. The sums therefore run over exactly the pairs within 2h in ascending index order,
@@ -41,6 +49,7 @@ import numpy as np
 import warp as wp
 
 from .layout import strided_view
+from .model import PRESCRIBED
 from .smoothing import SUPPORT
 
 SKIN = 0.3  #: default skin, in units of h (a particle may move 0.15 h between rebuilds)
@@ -113,19 +122,30 @@ def _fill_list(x: wp.array(dtype=wp.vec2), origin: wp.vec2, inv_size: float, nx:
     count[i] = wp.min(n, cap)
 
 
+#: the midpoint's verification of the step-start test allows float32 rounding (two kernels may round
+#: the same bound differently): a relative 1e-5 of half the skin
+STALE_TOLERANCE = 1.0e-5
+
+
 @wp.func
-def flag_if_moved(x: wp.vec2, x_ref: wp.vec2, limit2: float, flag: wp.array(dtype=wp.int32)):
-    """The skin test of one particle: set the rebuild flag if it moved sqrt(limit2) since the build."""
-    d = x - x_ref
-    if wp.dot(d, d) >= limit2:
-        flag[0] = 1
+def flag_if_due(x: wp.vec2, x_ref: wp.vec2, v: wp.vec2, dt: float, limit: float, flag: wp.array(dtype=wp.int32),
+                slot: int):
+    """The skin test of one particle at ``x`` with velocity ``v``: set ``flag[slot]`` if its
+    distance from ``x_ref`` plus the half step dt/2 |v| it moves to a step's midpoint reaches
+    ``limit`` (half the skin) [m]."""
+    if wp.length(x - x_ref) + 0.5 * dt * wp.length(v) >= limit:
+        flag[slot] = 1
 
 
 @wp.kernel
-def _check_displacement(x: wp.array(dtype=wp.vec2), x_ref: wp.array(dtype=wp.vec2), limit2: float,
-                        flag: wp.array(dtype=wp.int32)):
+def _check_displacement(x: wp.array(dtype=wp.vec2), v: wp.array(dtype=wp.vec2), kind: wp.array(dtype=wp.int32),
+                        v_prescribed: wp.array(dtype=wp.vec2), dt: wp.array(dtype=float),
+                        x_ref: wp.array(dtype=wp.vec2), limit: float, flag: wp.array(dtype=wp.int32)):
     i = wp.tid()
-    flag_if_moved(x[i], x_ref[i], limit2, flag)
+    vi = v[i]
+    if kind[i] == PRESCRIBED:  # moves with its prescribed velocity (`integrate.py`)
+        vi = v_prescribed[i]
+    flag_if_due(x[i], x_ref[i], vi, dt[0], limit, flag, 0)
 
 
 @wp.kernel
@@ -254,7 +274,7 @@ class Neighbours:
         self.radius = SUPPORT * h  #: interaction radius 2h [m]
         self.skin = float(skin) * h  #: [m]
         self.list_radius = self.radius + self.skin
-        self.limit2 = 0.25 * self.skin ** 2  #: rebuild when a particle moved sqrt(limit2) = skin / 2 [m^2]
+        self.limit = 0.5 * self.skin  #: rebuild when a particle is due to move skin / 2 from x_ref [m]
         self.device = device
         self.n_points, self.n_real = n_points, n_real
         self.particle_major = bool(particle_major)  #: list storage (n_real, capacity) instead of (capacity, n_real)
@@ -276,7 +296,8 @@ class Neighbours:
         self.park = wp.vec2(*(lo - 4.5 * self.list_radius))
         self.count = wp.zeros(n_real, dtype=wp.int32, device=device)
         self.index = wp.zeros((0, n_real), dtype=wp.int32, device=device)
-        self.needed = wp.zeros(2, dtype=wp.int32, device=device)  #: largest list, largest cell beyond capacity
+        #: largest list; largest cell beyond capacity; 1 if a midpoint state was beyond skin / 2 (stale list)
+        self.needed = wp.zeros(3, dtype=wp.int32, device=device)
         self.x_ref = wp.zeros(n_real, dtype=wp.vec2, device=device)
         self.flag = wp.ones(1, dtype=wp.int32, device=device)
         self.builds = wp.zeros(1, dtype=wp.int32, device=device)
@@ -313,10 +334,12 @@ class Neighbours:
     def cell_capacity(self) -> int:
         return self.items.shape[1]
 
-    def check(self, x: wp.array):
-        """Set ``flag`` if a real particle of ``x`` moved ``skin / 2`` or more since the last build."""
-        wp.launch(_check_displacement, dim=self.n_real, inputs=[x, self.x_ref, self.limit2, self.flag],
-                  device=self.device)
+    def check(self, x: wp.array, v: wp.array, kind: wp.array, v_prescribed: wp.array, dt: wp.array):
+        """Set ``flag`` if a real particle at ``x`` with velocity ``v`` (``v_prescribed`` where
+        ``kind`` is PRESCRIBED) is due to be ``skin / 2`` or more from its position at the last
+        build by the midpoint of a step of ``dt[0]`` (`flag_if_due`)."""
+        wp.launch(_check_displacement, dim=self.n_real,
+                  inputs=[x, v, kind, v_prescribed, dt, self.x_ref, self.limit, self.flag], device=self.device)
 
     def bin(self, x: wp.array):
         """Sort the points ``x`` into the cells (real points and live ghost slots)."""
@@ -336,7 +359,10 @@ class Neighbours:
     def overflow(self) -> str | None:
         """What a build so far lost, if anything (host sync; call rarely): listed points beyond the
         list's capacity, or points beyond a cell's."""
-        need_list, need_cell = (int(v) for v in self.needed.numpy())
+        need_list, need_cell, stale = (int(v) for v in self.needed.numpy())
+        if stale:
+            return (f"a particle moved half the list skin ({self.limit:.3g} m) or more within half a time step: an "
+                    "evaluation missed pairs (lower the time step, or give the Solver a larger skin)")
         if need_cell > self.cell_capacity:
             return (f"a neighbour-grid cell held {need_cell} points, beyond its capacity {self.cell_capacity} "
                     "(clumping or collapse)")

@@ -6,11 +6,13 @@ the double step ``a -> b -> a`` is captured once in a CUDA graph and replayed: t
 makes no allocation, host copy or synchronisation. The time step lives in a one-element
 device array that the host sets between replays (``set_dt``).
 
-Every evaluation starts from a device flag that says whether a real particle moved half the
-neighbour-list skin since the list was built; only then are the ghosts found again and the
-list rebuilt (``wp.capture_if``: a conditional node inside the graph; `neighbours.py`). The
-advance that writes a state sets the flag for it (`integrate.py`); a state the host wrote gets
-a check launch first (the first evaluation of ``step`` and of ``advance``).
+Every step starts from a device flag that says whether a real particle is due to move half the
+neighbour-list skin from where the list was built by the step's midpoint; only then are the
+ghosts found again and the list rebuilt (``wp.capture_if``: a conditional node inside the graph;
+`neighbours.py`), and the list then serves both evaluations of the step. The advance that ends
+a step sets the flag for the next (`integrate.py`); a state the host wrote gets a check launch
+first (the first step of ``step`` and of ``advance``). A skin of 0 rebuilds before every
+evaluation.
 """
 
 from __future__ import annotations
@@ -144,21 +146,24 @@ class Solver:
     def _advance(self, base: State, evaluated: State, factor: float, out: State):
         key = (id(base), id(evaluated), factor, id(out))
         if key not in self._advances:
-            adv = make_advance(self.model, base, evaluated.v, self.dt, factor, out, self.neighbours)
+            adv = make_advance(self.model, base, evaluated.v, self.dt, factor, out, self.neighbours,
+                               end_of_step=factor == 1.0)
             self._advances[key] = (base, evaluated, out, adv)
         return self._advances[key][3]
 
-    def evaluate(self, state: State, advance: Advance | None = None, check: bool = True):
+    def evaluate(self, state: State, advance: Advance | None = None, check: bool = True, midpoint: bool = False):
         """The rates of ``state`` into ``self.rates``; or, given ``advance``, the advanced state
         written straight from the rates pass (fused). ``check=False``: the list's flag is already
-        up to date for ``state`` (an advance of this solver wrote it)."""
+        up to date for ``state`` (an advance of this solver wrote it). ``midpoint``: ``state`` is a
+        step's midpoint, which the list built or kept at the step's start serves (no test; a skin
+        of 0 rebuilds)."""
         m, nb = self.model, self.neighbours
-        if self._conditional:
-            if check:
-                nb.check(state.x)
-            wp.capture_if(nb.flag, on_true=self._rebuild, state=state)
-        else:
+        if not self._conditional or (midpoint and nb.skin == 0):
             self._rebuild(state)
+        elif not midpoint:
+            if check:
+                nb.check(state.x, state.v, m.kind, m.v_prescribed, self.dt)
+            wp.capture_if(nb.flag, on_true=self._rebuild, state=state)
         self.ghosts.fill(state, self.scheme)
         f = self.fields(state)
         launch_renormalise(self.scheme, nb, f, m.h, m.n_real, m.device, self.build)
@@ -173,11 +178,11 @@ class Solver:
         this solver's previous step (its advance set the list's flag)."""
         for evaluated, factor, out in ((state_in, 0.5, self.mid), (self.mid, 1.0, state_out)):
             adv = self._advance(state_in, evaluated, factor, out)
-            first = evaluated is state_in
+            midpoint = evaluated is self.mid
             if self.fused:
-                self.evaluate(evaluated, adv, check and first)
+                self.evaluate(evaluated, adv, check, midpoint)
             else:
-                self.evaluate(evaluated, check=check and first)
+                self.evaluate(evaluated, check=check, midpoint=midpoint)
                 launch_advance(self.scheme, self.model, adv, self.rates)
 
     def set_dt(self, dt: float):
@@ -207,7 +212,8 @@ class Solver:
                 self.step(a, b, check=False)
                 self.step(b, a, check=False)
             graph = self._graphs[key] = cap.graph
-        self.neighbours.check(a.x)  # the host may have written a since the last replay
+        m = self.model  # the host may have written a since the last replay: test it
+        self.neighbours.check(a.x, a.v, m.kind, m.v_prescribed, self.dt)
         for _ in range(pairs):
             wp.capture_launch(graph)
 
