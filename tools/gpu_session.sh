@@ -56,7 +56,11 @@ first)
   timeout 170 $B --beam 20 --sizes --schemes riemann_sigma+test1 delta --lanes 1 2 4 8 16 32 --budget-s 150 \
     --json "$OUT/bench_first.json" 2>&1 | tee "$OUT/bench_first.txt"
   timeout 100 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 delta --lanes 1 --max-registers 0 128 \
-    --budget-s 80 --json "$OUT/bench_first_1m.json" 2>&1 | tee "$OUT/bench_first_1m.txt" ;;
+    --budget-s 80 --json "$OUT/bench_first_1m.json" 2>&1 | tee "$OUT/bench_first_1m.txt"
+  if [ -d bench_head ]; then  # an earlier checkout (git archive <rev>, git-excluded), same machine
+    (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 100 $B --beam 20 --sizes 1000000 --schemes delta \
+      riemann_sigma+test1 --lanes 1 32 --budget-s 80 --json "$OUT/bench_head.json" 2>&1 | tee "$OUT/bench_head.txt")
+  fi ;;
 lanes)
   if [ -d bench_head ]; then  # the step before this phase's changes (git archive <rev>, git-excluded), same machine
     (cd bench_head && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \
