@@ -53,7 +53,7 @@ first)
   timeout 70 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
   WARPSPH_TEST_DEVICES=cuda:0 timeout 60 python3 -m pytest -q --tb=short -k "cuda and (cooperative or register_cap or step_start)" \
     tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda_lanes.txt"
-  timeout 170 $B --beam 20 --sizes --schemes riemann_sigma+test1 delta --lanes 1 2 4 8 16 32 --budget-s 150 \
+  timeout 170 $B --beam 20 --sizes --schemes riemann_sigma+test1 delta --lanes 1 2 4 8 16 32 --budget-s 150 --profile \
     --json "$OUT/bench_first.json" 2>&1 | tee "$OUT/bench_first.txt"
   timeout 100 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 delta --lanes 1 --max-registers 0 128 \
     --budget-s 80 --json "$OUT/bench_first_1m.json" 2>&1 | tee "$OUT/bench_first_1m.txt"
