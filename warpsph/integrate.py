@@ -16,9 +16,8 @@ reach memory); the kernel here applies it to stored rates.
 The advance also does the neighbour list's skin test on the state it writes (`neighbours.py`).
 At the end of a step it sets the list's rebuild flag when a particle's displacement since the
 build plus the half step dt/2 |U| it will move to the next midpoint reaches half the skin, so
-the next step's evaluations need no check launch of their own. At the midpoint it evaluates the
-same bound for the state the step started from (after a rebuild there: dt/2 |U| alone) and
-records a stale list if it reaches half the skin.
+the next step's evaluations need no check launch of their own. The advance to a midpoint tests
+nothing: the step's start decided for both of its evaluations.
 """
 
 from __future__ import annotations
@@ -28,7 +27,7 @@ import functools
 import warp as wp
 
 from .model import PRESCRIBED, MaterialProps
-from .neighbours import STALE_TOLERANCE, flag_if_due
+from .neighbours import flag_if_due
 
 
 @wp.struct
@@ -57,27 +56,21 @@ class Advance:
     p_out: wp.array(dtype=float)
     S_out: wp.array(dtype=wp.mat22)
     x_ref: wp.array(dtype=wp.vec2)  #: positions at the neighbour list's last build [m]
-    limit: float  #: the skin test's threshold, skin / 2 [m] (`neighbours.flag_if_due`)
-    flag: wp.array(dtype=wp.int32)  #: slot 0: the list's rebuild flag (end of a step); else its stale-list record
-    slot: int
+    limit: float  #: the skin test's threshold, skin / 2 (`neighbours.flag_if_due`); infinite at a midpoint [m]
+    flag: wp.array(dtype=wp.int32)  #: the list's rebuild flag
 
 
 def make_advance(model, base, v_eval, dt, factor, out, nb, end_of_step: bool) -> Advance:
     """The launch ``out = base + factor dt rates``; ``nb``: the neighbour list it tests. ``end_of_step``:
-    ``out`` starts the next step, whose rebuild the test decides (look-ahead dt/2); else ``out`` is a
-    midpoint, which must lie within half the skin (a skin of 0 rebuilds there: no test)."""
+    ``out`` starts the next step, whose rebuild the test decides; else ``out`` is a midpoint (no test)."""
     a = Advance()
     a.x0, a.u, a.v, a.e, a.p, a.S = model.x0, base.u, base.v, base.e, base.p, base.S
     a.v_eval, a.dt, a.factor = v_eval, dt, float(factor)
     a.kind, a.v_prescribed, a.material, a.materials = model.kind, model.v_prescribed, model.material, model.materials
     a.x_out, a.u_out, a.v_out, a.rho_out = out.x, out.u, out.v, out.rho
     a.e_out, a.p_out, a.S_out = out.e, out.p, out.S
-    a.x_ref = nb.x_ref
-    if end_of_step:
-        a.limit, a.flag, a.slot = nb.limit, nb.flag, 0
-    else:
-        a.limit = nb.limit * (1.0 + STALE_TOLERANCE) if nb.skin > 0 else float("inf")
-        a.flag, a.slot = nb.needed, 2
+    a.x_ref, a.flag = nb.x_ref, nb.flag
+    a.limit = nb.limit if end_of_step else float("inf")
     return a
 
 
@@ -100,14 +93,7 @@ def advance_func(stress_pressure: bool):
         a.u_out[i] = un
         xn = a.x0[i] + un
         a.x_out[i] = xn
-        xt = xn
-        vt = vn
-        if a.slot != 0:  # a midpoint: the bound of the state its step started from
-            xt = a.x0[i] + a.u[i]
-            vt = a.v[i]
-            if a.kind[i] == PRESCRIBED:
-                vt = a.v_prescribed[i]
-        flag_if_due(xt, a.x_ref[i], vt, a.dt[0], a.limit, a.flag, a.slot)
+        flag_if_due(xn, a.x_ref[i], vn, a.dt[0], a.limit, a.flag, 0)
         m = a.materials[a.material[i]]
         en = a.e[i] + c * drho / m.rho0
         a.e_out[i] = en

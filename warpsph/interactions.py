@@ -20,16 +20,44 @@ advances the particle with its rates (`integrate.advance_func`) instead of stori
 from __future__ import annotations
 
 import functools
+from typing import Any
 
 import warp as wp
 
 from .fields import Fields, PairParams, mat23
 from .integrate import Advance, advance_func
 from .model import FREE
-from .neighbours import LoopBuild, lane_sum, launch_pairs, pair_thread
+from .neighbours import LoopBuild, flat, lane_sum, launch_pairs, pair_thread
 from .renormalisation import own_weight
 from .smoothing import smoothing_funcs
 from .stress import deviatoric_rate, volumetric_rate
+
+
+@functools.cache
+def partial_sums(faces: bool):
+    """``(pack, unpack)``: the rates pass's partial sums (D rho/Dt, DU/Dt and, for eq. 45, the
+    face term of grad U) as one float vector, reduced over a particle's lanes in one `lane_sum`."""
+    V = wp.types.vector(length=7 if faces else 3, dtype=float)
+    put2, get2 = flat((2,))
+    put22, get22 = flat((2, 2))
+
+    @wp.func
+    def pack(acc_rho: float, acc: wp.vec2, face: wp.mat22):
+        s = V()
+        s[0] = acc_rho
+        s = wp.static(put2)(s, 1, acc)
+        if wp.static(faces):
+            s = wp.static(put22)(s, 3, face)
+        return s
+
+    @wp.func
+    def unpack(s: Any):
+        face = wp.mat22()
+        if wp.static(faces):
+            face = wp.static(get22)(s, 3)
+        return s[0], wp.static(get2)(s, 1), face
+
+    return pack, unpack
 
 
 @functools.cache
@@ -46,6 +74,7 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, di
     lanes = build.lanes
     thread = pair_thread(build)
     total = lane_sum(build)
+    pack, unpack = partial_sums(faces)
 
     @wp.kernel(**build.kernel_options())
     def rates(
@@ -104,11 +133,8 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, di
                 if wp.static(faces):
                     if other.material == own.material:  # own body only (see renormalisation.py)
                         face += wp.outer(2.0 * fl.face_dv, wp.static(weight)(Li, Ki, x_ji, r, gW, h)) * Vj
-        if wp.static(lanes > 1):
-            acc_rho = wp.static(total)(acc_rho, b)
-            acc = wp.static(total)(acc, b)
-            if wp.static(faces):
-                face = wp.static(total)(face, b)
+        if wp.static(lanes > 1):  # the lanes' partial sums, reduced together
+            acc_rho, acc, face = wp.static(unpack)(wp.static(total)(wp.static(pack)(acc_rho, acc, face), b))
         if t[3] == 0:
             return
         gv = f.grad_v[i] + face

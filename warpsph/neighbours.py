@@ -23,10 +23,10 @@ evaluation needs no test of its own. The test runs on the device and sets a flag
 time integrator's advance, on the positions and velocities it writes at the end of a step
 (`integrate.py`), and as a launch of its own (`check`) on a state the host wrote. The rebuild
 runs under ``wp.capture_if`` (a conditional node of the step's CUDA graph), so the time loop
-stays free of host synchronisation. The advance to the midpoint verifies the promise: a
-particle that moved ``skin / 2`` or more (a list rebuilt at the step start and a half step
-of ``dt/2 |U| >= skin/2``, far beyond any acoustic CFL) is reported by `overflow` as a stale
-list. ``skin = 0`` rebuilds before every evaluation.
+stays free of host synchronisation. A rebuild keeps the promise only if the half step itself,
+``dt/2 |U|``, stays below ``skin / 2`` (a particle moving 0.15 h in half a step, far beyond any
+acoustic CFL): `verify_half_step` tests that after a rebuild, and `overflow` reports a stale
+list otherwise. ``skin = 0`` rebuilds before every evaluation.
 
 Each particle's list is sorted by neighbour index, and the pair loops skip the listed points
 beyond 2h. The sums therefore run over exactly the pairs within 2h in ascending index order,
@@ -122,11 +122,6 @@ def _fill_list(x: wp.array(dtype=wp.vec2), origin: wp.vec2, inv_size: float, nx:
     count[i] = wp.min(n, cap)
 
 
-#: the midpoint's verification of the step-start test allows float32 rounding (two kernels may round
-#: the same bound differently): a relative 1e-5 of half the skin
-STALE_TOLERANCE = 1.0e-5
-
-
 @wp.func
 def flag_if_due(x: wp.vec2, x_ref: wp.vec2, v: wp.vec2, dt: float, limit: float, flag: wp.array(dtype=wp.int32),
                 slot: int):
@@ -146,6 +141,17 @@ def _check_displacement(x: wp.array(dtype=wp.vec2), v: wp.array(dtype=wp.vec2), 
     if kind[i] == PRESCRIBED:  # moves with its prescribed velocity (`integrate.py`)
         vi = v_prescribed[i]
     flag_if_due(x[i], x_ref[i], vi, dt[0], limit, flag, 0)
+
+
+@wp.kernel
+def _check_half_step(v: wp.array(dtype=wp.vec2), kind: wp.array(dtype=wp.int32), v_prescribed: wp.array(dtype=wp.vec2),
+                     dt: wp.array(dtype=float), x_ref: wp.array(dtype=wp.vec2), limit: float,
+                     needed: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    vi = v[i]
+    if kind[i] == PRESCRIBED:
+        vi = v_prescribed[i]
+    flag_if_due(x_ref[i], x_ref[i], vi, dt[0], limit, needed, 2)
 
 
 @wp.kernel
@@ -245,6 +251,44 @@ def lane_sum(build: LoopBuild):
     return total
 
 
+@functools.cache
+def flat(shape: tuple):
+    """``(put, get)`` for a float vector (``shape`` = (n,)) or matrix (``shape`` = (rows, cols)):
+    ``put(s, o, x) -> s`` writes x's entries (row-major) into the float vector ``s`` from offset
+    ``o``; ``get(s, o) -> x`` reads them back. The pair loops pack their partial sums into one
+    vector this way, so that the lanes of a particle reduce them in one `lane_sum` (each
+    reduction of a tile is a round of block synchronisations; one per pass instead of one per
+    sum)."""
+    if len(shape) == 1:
+        n, cols = shape[0], 1
+        T = wp.types.vector(length=n, dtype=float)
+    else:
+        n, cols = shape[0] * shape[1], shape[1]
+        T = wp.types.matrix(shape=shape, dtype=float)
+    vector = len(shape) == 1
+
+    @wp.func
+    def put(s: Any, o: int, x: Any):
+        for k in range(wp.static(n)):
+            if wp.static(vector):
+                s[o + k] = x[k]
+            else:
+                s[o + k] = x[k // wp.static(cols), k % wp.static(cols)]
+        return s
+
+    @wp.func
+    def get(s: Any, o: int):
+        x = T()
+        for k in range(wp.static(n)):
+            if wp.static(vector):
+                x[k] = s[o + k]
+            else:
+                x[k // wp.static(cols), k % wp.static(cols)] = s[o + k]
+        return x
+
+    return put, get
+
+
 def launch_pairs(kernel, n: int, inputs, build: LoopBuild, device):
     """Launch a pair-loop kernel (built with ``build``) over ``n`` particles in blocks of
     ``build.block_dim`` threads: one thread per particle (``lanes`` = 1), or ``lanes`` threads per
@@ -340,6 +384,15 @@ class Neighbours:
         build by the midpoint of a step of ``dt[0]`` (`flag_if_due`)."""
         wp.launch(_check_displacement, dim=self.n_real,
                   inputs=[x, v, kind, v_prescribed, dt, self.x_ref, self.limit, self.flag], device=self.device)
+
+    def verify_half_step(self, v: wp.array, kind: wp.array, v_prescribed: wp.array, dt: wp.array):
+        """After a build at a step's start: record a stale list (`overflow`) if a real particle with
+        velocity ``v`` (``v_prescribed`` where ``kind`` is PRESCRIBED) reaches ``skin / 2`` in the half
+        step ``dt[0] / 2`` to the midpoint, which the list must serve too. Nothing to test with a
+        skin of 0 (every evaluation rebuilds)."""
+        if self.skin > 0:
+            wp.launch(_check_half_step, dim=self.n_real,
+                      inputs=[v, kind, v_prescribed, dt, self.x_ref, self.limit, self.needed], device=self.device)
 
     def bin(self, x: wp.array):
         """Sort the points ``x`` into the cells (real points and live ghost slots)."""

@@ -53,11 +53,13 @@ one material; pairs of two materials keep the paper's sums.
 from __future__ import annotations
 
 import functools
+from typing import Any
+import math
 
 import warp as wp
 
 from .fields import Fields, mat23, mat42
-from .neighbours import LoopBuild, lane_sum, launch_pairs, pair_thread
+from .neighbours import LoopBuild, flat, lane_sum, launch_pairs, pair_thread
 from .smoothing import smoothing_funcs
 from .stress import sigma4
 
@@ -122,6 +124,73 @@ def guarded_inverse(M: wp.mat22, floor: float) -> wp.mat22:
 
 
 @functools.cache
+def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool):
+    """``(pack, unpack)``: the renormalisation pass's partial sums (M, grad U and the selected raw
+    gradient sums; the quadratic fit's B, Q and second-order sums) as one float vector, reduced
+    over a particle's lanes in one `lane_sum`. Sums the build leaves out take no room and unpack
+    as zero."""
+    parts = [("M", (2, 2), True), ("gv", (2, 2), True), ("gr", (2,), need_rho), ("gp", (2,), need_p),
+             ("gs", (4, 2), need_sigma), ("B", (2, 3), quadratic), ("Q", (3, 3), quadratic),
+             ("gv2", (2, 3), quadratic), ("gs2", (4, 3), quadratic and need_sigma)]
+    at, size = {}, 0
+    for name, shape, used in parts:
+        at[name] = size
+        size += math.prod(shape) if used else 0
+    V = wp.types.vector(length=size, dtype=float)
+    put2, get2 = flat((2,))
+    put22, get22 = flat((2, 2))
+    put42, get42 = flat((4, 2))
+    put23, get23 = flat((2, 3))
+    put33, get33 = flat((3, 3))
+    put43, get43 = flat((4, 3))
+
+    @wp.func
+    def pack(M: wp.mat22, gv: wp.mat22, gr: wp.vec2, gp: wp.vec2, gs: mat42, B: mat23, Q: wp.mat33, gv2: mat23,
+             gs2: mat43):
+        s = V()
+        s = wp.static(put22)(s, 0, M)
+        s = wp.static(put22)(s, 4, gv)
+        if wp.static(need_rho):
+            s = wp.static(put2)(s, wp.static(at["gr"]), gr)
+        if wp.static(need_p):
+            s = wp.static(put2)(s, wp.static(at["gp"]), gp)
+        if wp.static(need_sigma):
+            s = wp.static(put42)(s, wp.static(at["gs"]), gs)
+        if wp.static(quadratic):
+            s = wp.static(put23)(s, wp.static(at["B"]), B)
+            s = wp.static(put33)(s, wp.static(at["Q"]), Q)
+            s = wp.static(put23)(s, wp.static(at["gv2"]), gv2)
+            if wp.static(need_sigma):
+                s = wp.static(put43)(s, wp.static(at["gs2"]), gs2)
+        return s
+
+    @wp.func
+    def unpack(s: Any):
+        gr = wp.vec2()
+        gp = wp.vec2()
+        gs = mat42()
+        B = mat23()
+        Q = wp.mat33()
+        gv2 = mat23()
+        gs2 = mat43()
+        if wp.static(need_rho):
+            gr = wp.static(get2)(s, wp.static(at["gr"]))
+        if wp.static(need_p):
+            gp = wp.static(get2)(s, wp.static(at["gp"]))
+        if wp.static(need_sigma):
+            gs = wp.static(get42)(s, wp.static(at["gs"]))
+        if wp.static(quadratic):
+            B = wp.static(get23)(s, wp.static(at["B"]))
+            Q = wp.static(get33)(s, wp.static(at["Q"]))
+            gv2 = wp.static(get23)(s, wp.static(at["gv2"]))
+            if wp.static(need_sigma):
+                gs2 = wp.static(get43)(s, wp.static(at["gs2"]))
+        return wp.static(get22)(s, 0), wp.static(get22)(s, 4), gr, gp, gs, B, Q, gv2, gs2
+
+    return pack, unpack
+
+
+@functools.cache
 def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool, build: LoopBuild = LoopBuild(),
                     dim: int = 2):
     """Kernel factory: L_i (and K_i), grad U (always) and the gradients selected at build time.
@@ -138,6 +207,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
     lanes = build.lanes
     thread = pair_thread(build)
     total = lane_sum(build)
+    pack, unpack = partial_sums(need_rho, need_p, need_sigma, quadratic)
 
     @wp.kernel(**build.kernel_options())
     def renormalise(count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32), f: Fields, h: float,
@@ -193,21 +263,9 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
                     gv2 += wp.outer(dv, w * q)
                     if wp.static(need_sigma):
                         gs2 += wp.outer(dsig, w * q)
-        if wp.static(lanes > 1):
-            M = wp.static(total)(M, b)
-            gv = wp.static(total)(gv, b)
-            if wp.static(need_rho):
-                gr = wp.static(total)(gr, b)
-            if wp.static(need_p):
-                gp = wp.static(total)(gp, b)
-            if wp.static(need_sigma):
-                gs = wp.static(total)(gs, b)
-            if wp.static(quadratic):
-                B = wp.static(total)(B, b)
-                Q = wp.static(total)(Q, b)
-                gv2 = wp.static(total)(gv2, b)
-                if wp.static(need_sigma):
-                    gs2 = wp.static(total)(gs2, b)
+        if wp.static(lanes > 1):  # the lanes' partial sums, reduced together
+            M, gv, gr, gp, gs, B, Q, gv2, gs2 = wp.static(unpack)(
+                wp.static(total)(wp.static(pack)(M, gv, gr, gp, gs, B, Q, gv2, gs2), b))
         if t[3] == 0:
             return
         L_lin = guarded_inverse(M, EIG_FLOOR)

@@ -130,11 +130,13 @@ class Solver:
         return self.build.lanes
 
     def _rebuild(self, state: State, allocate: bool = False):
-        """Ghost slots and neighbour list at the positions of ``state`` (``allocate``: also size the list)."""
-        nb = self.neighbours
+        """Ghost slots and neighbour list at the positions of ``state`` (``allocate``: also size the
+        list), which must serve the step's midpoint too (`Neighbours.verify_half_step`)."""
+        nb, m = self.neighbours, self.model
         self.ghosts.find(state, nb.radius + 0.5 * nb.skin)
         self.ghosts.fill(state, self.scheme)
         (nb.allocate if allocate else nb.build)(state.x)
+        nb.verify_half_step(state.v, m.kind, m.v_prescribed, self.dt)
 
     # -- one evaluation of the rates --------------------------------------------------
     def fields(self, state: State):
