@@ -127,8 +127,8 @@ def guarded_inverse(M: wp.mat22, floor: float) -> wp.mat22:
 def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool):
     """``(pack, unpack)``: the renormalisation pass's partial sums (M, grad U and the selected raw
     gradient sums; the quadratic fit's B, Q and second-order sums) as one float vector, reduced
-    over a particle's lanes in one `lane_sum`. Sums the build leaves out take no room and unpack
-    as zero."""
+    over a particle's lanes in one `lane_sum`. Sums the build leaves out take no room; unpack
+    returns them as it is given them."""
     parts = [("M", (2, 2), True), ("gv", (2, 2), True), ("gr", (2,), need_rho), ("gp", (2,), need_p),
              ("gs", (4, 2), need_sigma), ("B", (2, 3), quadratic), ("Q", (3, 3), quadratic),
              ("gv2", (2, 3), quadratic), ("gs2", (4, 3), quadratic and need_sigma)]
@@ -165,14 +165,8 @@ def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool
         return s
 
     @wp.func
-    def unpack(s: Any):
-        gr = wp.vec2()
-        gp = wp.vec2()
-        gs = mat42()
-        B = mat23()
-        Q = wp.mat33()
-        gv2 = mat23()
-        gs2 = mat43()
+    def unpack(s: Any, gr: wp.vec2, gp: wp.vec2, gs: mat42, B: mat23, Q: wp.mat33, gv2: mat23, gs2: mat43):
+        # the sums of s; the sums the build leaves out are returned as given
         if wp.static(need_rho):
             gr = wp.static(get2)(s, wp.static(at["gr"]))
         if wp.static(need_p):
@@ -264,8 +258,8 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
                     if wp.static(need_sigma):
                         gs2 += wp.outer(dsig, w * q)
         if wp.static(lanes > 1):  # the lanes' partial sums, reduced together
-            M, gv, gr, gp, gs, B, Q, gv2, gs2 = wp.static(unpack)(
-                wp.static(total)(wp.static(pack)(M, gv, gr, gp, gs, B, Q, gv2, gs2), b))
+            sums = wp.static(total)(wp.static(pack)(M, gv, gr, gp, gs, B, Q, gv2, gs2), b)
+            M, gv, gr, gp, gs, B, Q, gv2, gs2 = wp.static(unpack)(sums, gr, gp, gs, B, Q, gv2, gs2)
         if t[3] == 0:
             return
         L_lin = guarded_inverse(M, EIG_FLOOR)
