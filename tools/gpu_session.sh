@@ -7,6 +7,7 @@
 #   tools/gpu_session.sh minimal   under 3 minutes: the CUDA lanes tests, then the beam with 8 and 32 lanes
 #   tools/gpu_session.sh scarce    under 4 minutes: the CUDA lanes tests (kernels compiled in parallel first), the
 #                                  beam (lanes 1, 8, 32) and the 1 M block, register caps none and 128
+#   tools/gpu_session.sh brief     under 5 minutes: the CUDA lanes tests, then the beam with 1, 4, 8 and 32 lanes
 #   tools/gpu_session.sh first     under 7 minutes: the CUDA lanes tests, the beam with every lane count (1 to 32),
 #                                  the 1 M block with register caps none and 128
 #   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40, 4 to 16 with
@@ -49,6 +50,12 @@ scarce)
     tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda_lanes.txt"
   timeout 110 $B --beam 20 --sizes 1000000 --schemes riemann_sigma+test1 delta --lanes 1 8 32 --block-lanes 1 \
     --max-registers 0 128 --budget-s 95 --json "$OUT/bench_scarce.json" 2>&1 | tee "$OUT/bench_scarce.txt" ;;
+brief)
+  timeout 70 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 60 python3 -m pytest -q --tb=short -k "cuda and (cooperative or step_start)" \
+    tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda_lanes.txt"
+  timeout 140 $B --beam 20 --sizes --schemes riemann_sigma+test1 delta --lanes 1 4 8 32 --budget-s 120 --profile \
+    --json "$OUT/bench_brief.json" 2>&1 | tee "$OUT/bench_brief.txt" ;;
 first)
   timeout 70 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
   WARPSPH_TEST_DEVICES=cuda:0 timeout 60 python3 -m pytest -q --tb=short -k "cuda and (cooperative or register_cap or step_start)" \
