@@ -7,6 +7,7 @@
 #   tools/gpu_session.sh minimal   under 3 minutes: the CUDA lanes tests, then the beam with 8 and 32 lanes
 #   tools/gpu_session.sh scarce    under 4 minutes: the CUDA lanes tests (kernels compiled in parallel first), the
 #                                  beam (lanes 1, 8, 32) and the 1 M block, register caps none and 128
+#   tools/gpu_session.sh tiny      under 4 minutes: the CUDA cooperative tests, the beam with 4, 8 and 32 lanes
 #   tools/gpu_session.sh brief     under 5 minutes: the CUDA lanes tests, then the beam with 1, 4, 8 and 32 lanes
 #   tools/gpu_session.sh first     under 7 minutes: the CUDA lanes tests, the beam with every lane count (1 to 32),
 #                                  the 1 M block with register caps none and 128
@@ -50,6 +51,12 @@ scarce)
     tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda_lanes.txt"
   timeout 110 $B --beam 20 --sizes 1000000 --schemes riemann_sigma+test1 delta --lanes 1 8 32 --block-lanes 1 \
     --max-registers 0 128 --budget-s 95 --json "$OUT/bench_scarce.json" 2>&1 | tee "$OUT/bench_scarce.txt" ;;
+tiny)
+  timeout 60 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 40 python3 -m pytest -q --tb=short -k "cuda and cooperative" \
+    tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda_lanes.txt"
+  timeout 100 $B --beam 20 --sizes --schemes delta riemann_sigma+test1 --lanes 4 8 32 --budget-s 80 \
+    --json "$OUT/bench_tiny.json" 2>&1 | tee "$OUT/bench_tiny.txt" ;;
 brief)
   timeout 70 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
   WARPSPH_TEST_DEVICES=cuda:0 timeout 60 python3 -m pytest -q --tb=short -k "cuda and (cooperative or step_start)" \
