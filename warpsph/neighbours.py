@@ -135,23 +135,12 @@ def flag_if_due(x: wp.vec2, x_ref: wp.vec2, v: wp.vec2, dt: float, limit: float,
 @wp.kernel
 def _check_displacement(x: wp.array(dtype=wp.vec2), v: wp.array(dtype=wp.vec2), kind: wp.array(dtype=wp.int32),
                         v_prescribed: wp.array(dtype=wp.vec2), dt: wp.array(dtype=float),
-                        x_ref: wp.array(dtype=wp.vec2), limit: float, flag: wp.array(dtype=wp.int32)):
+                        x_ref: wp.array(dtype=wp.vec2), limit: float, flag: wp.array(dtype=wp.int32), slot: int):
     i = wp.tid()
     vi = v[i]
     if kind[i] == PRESCRIBED:  # moves with its prescribed velocity (`integrate.py`)
         vi = v_prescribed[i]
-    flag_if_due(x[i], x_ref[i], vi, dt[0], limit, flag, 0)
-
-
-@wp.kernel
-def _check_half_step(v: wp.array(dtype=wp.vec2), kind: wp.array(dtype=wp.int32), v_prescribed: wp.array(dtype=wp.vec2),
-                     dt: wp.array(dtype=float), x_ref: wp.array(dtype=wp.vec2), limit: float,
-                     needed: wp.array(dtype=wp.int32)):
-    i = wp.tid()
-    vi = v[i]
-    if kind[i] == PRESCRIBED:
-        vi = v_prescribed[i]
-    flag_if_due(x_ref[i], x_ref[i], vi, dt[0], limit, needed, 2)
+    flag_if_due(x[i], x_ref[i], vi, dt[0], limit, flag, slot)
 
 
 @wp.kernel
@@ -340,7 +329,7 @@ class Neighbours:
         self.park = wp.vec2(*(lo - 4.5 * self.list_radius))
         self.count = wp.zeros(n_real, dtype=wp.int32, device=device)
         self.index = wp.zeros((0, n_real), dtype=wp.int32, device=device)
-        #: largest list; largest cell beyond capacity; 1 if a midpoint state was beyond skin / 2 (stale list)
+        #: largest list; largest cell beyond capacity; 1 if a rebuild's half step reached skin / 2 (stale list)
         self.needed = wp.zeros(3, dtype=wp.int32, device=device)
         self.x_ref = wp.zeros(n_real, dtype=wp.vec2, device=device)
         self.flag = wp.ones(1, dtype=wp.int32, device=device)
@@ -383,16 +372,17 @@ class Neighbours:
         ``kind`` is PRESCRIBED) is due to be ``skin / 2`` or more from its position at the last
         build by the midpoint of a step of ``dt[0]`` (`flag_if_due`)."""
         wp.launch(_check_displacement, dim=self.n_real,
-                  inputs=[x, v, kind, v_prescribed, dt, self.x_ref, self.limit, self.flag], device=self.device)
+                  inputs=[x, v, kind, v_prescribed, dt, self.x_ref, self.limit, self.flag, 0], device=self.device)
 
     def verify_half_step(self, v: wp.array, kind: wp.array, v_prescribed: wp.array, dt: wp.array):
         """After a build at a step's start: record a stale list (`overflow`) if a real particle with
         velocity ``v`` (``v_prescribed`` where ``kind`` is PRESCRIBED) reaches ``skin / 2`` in the half
         step ``dt[0] / 2`` to the midpoint, which the list must serve too. Nothing to test with a
         skin of 0 (every evaluation rebuilds)."""
-        if self.skin > 0:
-            wp.launch(_check_half_step, dim=self.n_real,
-                      inputs=[v, kind, v_prescribed, dt, self.x_ref, self.limit, self.needed], device=self.device)
+        if self.skin > 0:  # the test of `check` at the build positions themselves, into needed[2]
+            wp.launch(_check_displacement, dim=self.n_real,
+                      inputs=[self.x_ref, v, kind, v_prescribed, dt, self.x_ref, self.limit, self.needed, 2],
+                      device=self.device)
 
     def bin(self, x: wp.array):
         """Sort the points ``x`` into the cells (real points and live ghost slots)."""
