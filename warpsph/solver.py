@@ -129,14 +129,16 @@ class Solver:
         """Threads per particle in the pair loops (`neighbours.launch_pairs`)."""
         return self.build.lanes
 
-    def _rebuild(self, state: State, allocate: bool = False):
+    def _rebuild(self, state: State, allocate: bool = False, serves_midpoint: bool = True):
         """Ghost slots and neighbour list at the positions of ``state`` (``allocate``: also size the
-        list), which must serve the step's midpoint too (`Neighbours.verify_half_step`)."""
+        list); ``serves_midpoint``: the list must serve the step's midpoint too, which
+        `Neighbours.verify_half_step` tests (not when the midpoint is rebuilt itself)."""
         nb, m = self.neighbours, self.model
         self.ghosts.find(state, nb.radius + 0.5 * nb.skin)
         self.ghosts.fill(state, self.scheme)
         (nb.allocate if allocate else nb.build)(state.x)
-        nb.verify_half_step(state.v, m.kind, m.v_prescribed, self.dt)
+        if serves_midpoint:
+            nb.verify_half_step(state.v, m.kind, m.v_prescribed, self.dt)
 
     # -- one evaluation of the rates --------------------------------------------------
     def fields(self, state: State):
@@ -160,8 +162,8 @@ class Solver:
         step's midpoint, which the list built or kept at the step's start serves (no test; a skin
         of 0 rebuilds)."""
         m, nb = self.model, self.neighbours
-        if not self._conditional or (midpoint and nb.skin == 0):
-            self._rebuild(state)
+        if not self._conditional or (midpoint and nb.skin == 0):  # every evaluation rebuilds
+            self._rebuild(state, serves_midpoint=False)
         elif not midpoint:
             if check:
                 nb.check(state.x, state.v, m.kind, m.v_prescribed, self.dt)
