@@ -70,7 +70,7 @@ from warpsph.model import FREE, Material, Model, State
 from warpsph.neighbours import SKIN, LoopBuild
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, parse_variant
 from warpsph.smoothing import smoothing_funcs
-from warpsph.solver import Solver, compile_pair_loops
+from warpsph.solver import MIDPOINT_GRADIENTS, Solver, compile_pair_loops
 
 from bench_beam import beam_solver
 from benchlib import device_name, measure, variant_scheme
@@ -295,7 +295,8 @@ def solver_row(case, label, solver, a, b, args, bw, base_ns, **extra):
     return row(case, label, n, steps, wall, sum(passes.values()), bw, base_ns, finite=finite,
                graph=bool(solver.use_graph), floor_bytes_by_pass=passes, listed_per_particle=listed,
                rebuilds=nb.rebuilds() - builds, skin_h=nb.skin / solver.model.h, lanes=solver.lanes,
-               fast_math=solver.build.fast_math, max_registers=solver.build.max_registers, **extra)
+               fast_math=solver.build.fast_math, max_registers=solver.build.max_registers,
+               midpoint_gradients=solver.midpoint_gradients, **extra)
 
 
 HEADER = (f"{'case':5s} {'variant':34s} {'N':>8s} {'steps':>7s} {'wall s':>7s} {'ns/p-step':>10s} {'steps/s':>9s} "
@@ -306,6 +307,7 @@ def format_row(r) -> str:
     name = (r["variant"] + ("" if r.get("resolution") is None else f" H/dx={r['resolution']}")
             + ("" if r.get("lanes", 1) == 1 else f" x{r['lanes']}") + (" fast" if r.get("fast_math") else "")
             + (f" r{r['max_registers']}" if r.get("max_registers") else "")
+            + (" ss" if r.get("midpoint_gradients", "fresh") == "step_start" else "")
             + ("" if r.get("order", "lattice") == "lattice" else " " + r["order"]))
     return (f"{r['case']:5s} {name:34s} {r['n_particles']:8d} {r['steps']:7d} {r['wall_s']:7.3f} "
             f"{r['ns_per_particle_step']:10.3f} {r['steps_per_s']:9.0f} {r['ratio_to_baseline']:7.2f} "
@@ -347,6 +349,9 @@ def parse_args(argv):
                    "exact (IEEE division and square root, default) or fast (CUDA --use_fast_math in the pair loops)")
     p.add_argument("--max-registers", type=int, nargs="+", default=[0], help="register caps per thread of the pair "
                    "loops (CUDA __maxnreg__), one row set each; 0: the compiler's choice (default)")
+    p.add_argument("--midpoint-gradients", nargs="+", default=["fresh"], choices=MIDPOINT_GRADIENTS,
+                   help="one row set each: fresh (renormalisation at both evaluations, default) or step_start "
+                   "(the midpoint reuses the step start's)")
     p.add_argument("--block-lanes", type=int, nargs="+", help="lanes for the block rows (default: --lanes)")
     p.add_argument("--orders", nargs="+", default=["lattice"], choices=ORDERS, help="particle storage orders, one row "
                    "each: lattice (column by column, default), morton (Z-order), shuffled (random; block only)")
@@ -363,7 +368,8 @@ def parse_args(argv):
 
 def builds(args):
     """The Solver build options of one row set each: fast_math x max_registers."""
-    return [{"fast_math": m == "fast", "max_registers": r or None} for m in args.math for r in args.max_registers]
+    return [{"fast_math": m == "fast", "max_registers": r or None, "midpoint_gradients": g}
+            for m in args.math for r in args.max_registers for g in args.midpoint_gradients]
 
 
 def run_points(args, dev, bw, emit, out_of_time):
@@ -428,8 +434,9 @@ def main(argv=None):
         labels, points = plan(args)
         lanes = sorted(set(args.lanes) | set(args.block_lanes or []))
         variants = set(labels).union(*points.values())
-        compile_pair_loops([(variant_scheme(v), LoopBuild(n, **b)) for v in variants for n in lanes for b in builds(args)],
-                           dev, 16)
+        compile_pair_loops([(variant_scheme(v), LoopBuild(n, b["fast_math"], b["max_registers"])) for v in variants
+                            for n in lanes for b in builds(args)], dev, 16,
+                           step_start="step_start" in args.midpoint_gradients)
         print(f"pair loops compiled in {time.perf_counter() - t0:.0f} s", flush=True)
     run_points(args, dev, bw, emit, out_of_time)
     out["elapsed_s"] = time.perf_counter() - t_start

@@ -24,6 +24,7 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from .schemes import GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_SCHEMES
+from .solver import MIDPOINT_GRADIENTS
 
 
 class CaseError(ValueError):
@@ -88,6 +89,9 @@ COMMON = {
                      "delta-SPH density diffusion"),
         "cfl": Key(float, 0.3, lambda v: 0 < v <= 1.0, "in (0, 1]", "Courant number on c_l + |U|"),
         "h_over_dx": Key(float, 1.5, lambda v: 1.0 <= v <= 3.0, "in [1, 3]", "smoothing length / spacing"),
+        "midpoint_gradients": Key(str, "fresh", lambda v: v in MIDPOINT_GRADIENTS, "one of " + ", ".join(MIDPOINT_GRADIENTS),
+                                  "fresh (the renormalisation pass at both evaluations of a step) | step_start (the "
+                                  "midpoint reuses the step start's; one pair loop fewer a step, docs/PERFORMANCE.md)"),
         "particle_order": Key(str, "scene", lambda v: v in ("scene", "morton"), "scene or morton",
                               "storage order: scene (the builder's lattice order) | morton (Z-order of the initial "
                               "positions; docs/PERFORMANCE.md); outputs are in the scene's order either way"),

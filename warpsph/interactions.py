@@ -34,47 +34,60 @@ from .stress import deviatoric_rate, volumetric_rate
 
 
 @functools.cache
-def partial_sums(faces: bool):
-    """``(pack, unpack)``: the rates pass's partial sums (D rho/Dt, DU/Dt and, for eq. 45, the
-    face term of grad U) as one float vector, reduced over a particle's lanes in one `lane_sum`."""
-    V = wp.types.vector(length=7 if faces else 3, dtype=float)
+def partial_sums(tensor: bool, divergence: bool):
+    """``(pack, unpack)``: the rates pass's partial sums (D rho/Dt, DU/Dt and, where built, the
+    gradient sum of U: eq. 45's face term and/or the pass's own grad U; and the own div U) as one
+    float vector, reduced over a particle's lanes in one `lane_sum`."""
+    V = wp.types.vector(length=3 + 4 * int(tensor) + int(divergence), dtype=float)
     put2, get2 = flat((2,))
     put22, get22 = flat((2, 2))
+    at = 3 + 4 * int(tensor)
 
     @wp.func
-    def pack(acc_rho: float, acc: wp.vec2, face: wp.mat22):
+    def pack(acc_rho: float, acc: wp.vec2, face: wp.mat22, div: float):
         s = V()
         s[0] = acc_rho
         s = wp.static(put2)(s, 1, acc)
-        if wp.static(faces):
+        if wp.static(tensor):
             s = wp.static(put22)(s, 3, face)
+        if wp.static(divergence):
+            s[wp.static(at)] = div
         return s
 
     @wp.func
     def unpack(s: Any):
         face = wp.mat22()
-        if wp.static(faces):
+        div = float(0.0)
+        if wp.static(tensor):
             face = wp.static(get22)(s, 3)
-        return s[0], wp.static(get2)(s, 1), face
+        if wp.static(divergence):
+            div = s[wp.static(at)]
+        return s[0], wp.static(get2)(s, 1), face, div
 
     return pack, unpack
 
 
 @functools.cache
-def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, dim: int = 2):
+def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, own_gradient: bool = False,
+                 dim: int = 2):
     """The rates pass, built as ``build`` says; ``fused`` advances the particle with its rates
-    (`integrate.advance_func`) instead of storing them."""
+    (`integrate.advance_func`) instead of storing them. ``own_gradient``: the pass sums the
+    particle's renormalised grad U itself (eq. 30, with the L and K in the fields) instead of
+    reading the renormalisation pass's, so that the fields' gradients may be those of an earlier
+    state (`Solver`, ``midpoint_gradients = "step_start"``)."""
     _, F = smoothing_funcs(dim)
     advance = advance_func(scheme.stress_pressure)
     flux = scheme.flux
     read = scheme.read
     faces = scheme.grad_v_from_faces
     consistent = scheme.consistent
+    tensor = faces or own_gradient  # a grad U sum in the loop
+    divergence = consistent and faces and own_gradient  # the central div U apart from eq. 45's sum
     weight = own_weight(scheme.gradient == "quadratic")
     lanes = build.lanes
     thread = pair_thread(build)
     total = lane_sum(build)
-    pack, unpack = partial_sums(faces)
+    pack, unpack = partial_sums(tensor, divergence)
 
     @wp.kernel(**build.kernel_options())
     def rates(
@@ -118,7 +131,8 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, di
             Ki = K[i]
         acc_rho = float(0.0)
         acc = wp.vec2()
-        face = wp.mat22()
+        face = wp.mat22()  # eq. 45's face term, plus the own grad U (eq. 30) under own_gradient
+        div = float(0.0)  # the own div U, apart, where the consistent continuity needs it
         for k in range(t[1], t[2], wp.static(lanes)):
             j = index[k, i]
             x_ji = x[j] - xi
@@ -130,16 +144,30 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, di
                 fl = wp.static(flux)(own, other, x_ji, r, gW, Vj, prm)
                 acc_rho += fl.drho
                 acc += fl.acc
-                if wp.static(faces):
+                if wp.static(tensor):
                     if other.material == own.material:  # own body only (see renormalisation.py)
-                        face += wp.outer(2.0 * fl.face_dv, wp.static(weight)(Li, Ki, x_ji, r, gW, h)) * Vj
+                        g = wp.static(weight)(Li, Ki, x_ji, r, gW, h)
+                        du = wp.vec2()
+                        if wp.static(faces):
+                            du = 2.0 * fl.face_dv
+                        if wp.static(own_gradient):
+                            du += other.v - own.v
+                        face += wp.outer(du, g) * Vj
+                        if wp.static(divergence):
+                            div += wp.dot(other.v - own.v, g) * Vj
         if wp.static(lanes > 1):  # the lanes' partial sums, reduced together
-            acc_rho, acc, face = wp.static(unpack)(wp.static(total)(wp.static(pack)(acc_rho, acc, face), b))
+            acc_rho, acc, face, div = wp.static(unpack)(wp.static(total)(wp.static(pack)(acc_rho, acc, face, div), b))
         if t[3] == 0:
             return
-        gv = f.grad_v[i] + face
+        gv = face
+        if wp.static(not own_gradient):
+            gv += f.grad_v[i]
         if wp.static(consistent):
-            acc_rho -= own.rho * wp.trace(f.grad_v[i])
+            if wp.static(not own_gradient):
+                div = wp.trace(f.grad_v[i])
+            elif wp.static(not faces):
+                div = wp.trace(gv)
+            acc_rho -= own.rho * div
         m = own.props
         if kind[i] == FREE:
             acc += body_force
@@ -157,10 +185,10 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, di
 
 
 def launch_rates(scheme, nb, fields: Fields, prm: PairParams, kind, body_force, rates, n: int, device,
-                 build: LoopBuild = LoopBuild(), adv: Advance | None = None):
+                 build: LoopBuild = LoopBuild(), adv: Advance | None = None, own_gradient: bool = False):
     """The rates pass over ``n`` real particles: into ``rates``, or, given ``adv``, straight into
-    the advanced state (fused)."""
-    launch_pairs(rates_kernel(scheme, build, adv is not None), n,
+    the advanced state (fused); ``own_gradient``: see `rates_kernel`."""
+    launch_pairs(rates_kernel(scheme, build, adv is not None, own_gradient), n,
                  [nb.count, nb.index, fields, prm, kind, wp.vec2(*body_force), rates.drho, rates.dv, rates.dS, rates.dp,
                   adv if adv is not None else Advance()],
                  build, device)

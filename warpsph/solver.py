@@ -13,6 +13,14 @@ ghosts found again and the list rebuilt (``wp.capture_if``: a conditional node i
 a step sets the flag for the next (`integrate.py`); a state the host wrote gets a check launch
 first (the first step of ``step`` and of ``advance``). A skin of 0 rebuilds before every
 evaluation.
+
+``midpoint_gradients = "step_start"`` (default "fresh") saves one of the step's four pair loops:
+the midpoint evaluation runs no renormalisation pass and reuses the step start's L, K and the
+neighbour-side gradients (grad rho of the delta term, the MUSCL slopes), while its rates pass sums
+the particle's own grad U (eq. 30, and eq. 45 whole for Riemann-sigma) from the midpoint's
+velocities and positions (`interactions.rates_kernel`, ``own_gradient``). The lagged terms are the
+stabilisation's (and L, which moves with the strain), so the step stays consistent but is first
+order in dt in them; docs/PERFORMANCE.md item 16 has its speed and its beam accuracy.
 """
 
 from __future__ import annotations
@@ -56,6 +64,8 @@ class Rates:
         self.dp = wp.zeros(n, dtype=float, device=device)
 
 
+MIDPOINT_GRADIENTS = ("fresh", "step_start")
+
 #: ``lanes=None`` on CUDA: a block of COOPERATIVE_LANES threads per particle below this many real
 #: particles, else one thread each. Measured on an H200 (docs/PERFORMANCE.md): 32 lanes win 2.9-3.1x
 #: on the 5 060-particle beam and 1.1-1.2x at 20 120; one thread wins 3.4-4x at 1 M.
@@ -68,11 +78,12 @@ def default_lanes(device, n_real: int) -> int:
     return COOPERATIVE_LANES if wp.get_device(device).is_cuda and n_real < COOPERATIVE_BELOW else 1
 
 
-def compile_pair_loops(plans, device, max_workers: int = 8, stored: bool = False):
+def compile_pair_loops(plans, device, max_workers: int = 8, stored: bool = False, step_start: bool = False):
     """Compile and load the two pair-loop kernels of each (scheme, LoopBuild) in ``plans`` (fused
     stepper; ``stored``: also the rates pass that stores its rates, as ``Solver.evaluate`` without
-    an advance launches it) in parallel threads, e.g. before a benchmark sweep builds many Solvers
-    (each otherwise compiles its own, one after the other, at its first step)."""
+    an advance launches it; ``step_start``: also the midpoint's rates pass of ``midpoint_gradients =
+    "step_start"``) in parallel threads, e.g. before a benchmark sweep builds many Solvers (each
+    otherwise compiles its own, one after the other, at its first step)."""
     device = wp.get_device(device)
     by_block = {}
     for scheme, build in plans:
@@ -80,6 +91,8 @@ def compile_pair_loops(plans, device, max_workers: int = 8, stored: bool = False
         kernels = [renormalise_kernel(scheme, build), rates_kernel(scheme, build, True)]
         if stored:
             kernels.append(rates_kernel(scheme, build, False))
+        if step_start:
+            kernels.append(rates_kernel(scheme, build, True, True))
         for k in kernels:
             by_block.setdefault(block, {})[id(k.module)] = k.module
     for block, modules in by_block.items():
@@ -90,9 +103,15 @@ class Solver:
     def __init__(self, model: Model, scheme: Scheme, *, alpha: float = 0.5, delta: float = 0.1,
                  cfl: float = 0.3, bounds=None, use_graph: bool | None = None, skin: float = SKIN,
                  lanes: int | None = None, fused: bool = True, fast_math: bool = False,
-                 max_registers: int | None = None):
+                 max_registers: int | None = None, midpoint_gradients: str = "fresh"):
+        if midpoint_gradients not in MIDPOINT_GRADIENTS:
+            raise ValueError(f"midpoint_gradients must be one of {', '.join(MIDPOINT_GRADIENTS)}, "
+                             f"got {midpoint_gradients!r}")
         self.model = model
         self.scheme = scheme
+        #: "fresh": both evaluations of a step run the renormalisation pass; "step_start": the midpoint
+        #: reuses the step start's L, K and neighbour-side gradients (module docstring)
+        self.midpoint_gradients = midpoint_gradients
         self.cfl = float(cfl)
         d = model.device
         x0 = model.x0.numpy()
@@ -162,18 +181,22 @@ class Solver:
         step's midpoint, which the list built or kept at the step's start serves (no test; a skin
         of 0 rebuilds)."""
         m, nb = self.model, self.neighbours
-        if not self._conditional or (midpoint and nb.skin == 0):  # every evaluation rebuilds
+        rebuilt = not self._conditional or (midpoint and nb.skin == 0)  # every evaluation rebuilds
+        if rebuilt:
             self._rebuild(state, serves_midpoint=False)
         elif not midpoint:
             if check:
                 nb.check(state.x, state.v, m.kind, m.v_prescribed, self.dt)
             wp.capture_if(nb.flag, on_true=self._rebuild, state=state)
+        lagged = midpoint and self.midpoint_gradients == "step_start"
         self.ghosts.fill(state, self.scheme)
         f = self.fields(state)
-        launch_renormalise(self.scheme, nb, f, m.h, m.n_real, m.device, self.build)
-        self.ghosts.mirror(f)
+        if not lagged:
+            launch_renormalise(self.scheme, nb, f, m.h, m.n_real, m.device, self.build)
+        if not lagged or rebuilt:  # a rebuild may have given the ghost slots other sources
+            self.ghosts.mirror(f)
         launch_rates(self.scheme, nb, f, self.prm, m.kind, m.body_force, self.rates, m.n_real, m.device, self.build,
-                     advance)
+                     advance, own_gradient=lagged)
 
     # -- time stepping ---------------------------------------------------------------
     def step(self, state_in: State, state_out: State, check: bool = True):

@@ -1,0 +1,113 @@
+"""``midpoint_gradients = "step_start"``: the midpoint evaluation reuses the step start's
+renormalisation (L, K and the neighbour-side gradients) and its rates pass sums the particle's own
+grad U itself (`interactions.rates_kernel`, ``own_gradient``)."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from helpers import STEEL, block_model, lattice
+from warpsph.interactions import launch_rates
+from warpsph.model import Wall
+from warpsph.schemes import get_scheme
+from warpsph.solver import Solver
+
+# every path of the own-gradient sum: eq. 30 alone (delta, riemann_p), with eq. 45's face term
+# (riemann_sigma), the quadratic fit's weights, and the consistent continuity's div U
+VARIANTS = [("delta", "none", "linear", "paper"), ("delta", "none", "quadratic", "consistent"),
+            ("riemann_p", "pu", "linear", "consistent"), ("riemann_sigma", "test1", "linear", "paper"),
+            ("riemann_sigma", "test2", "quadratic", "consistent")]
+
+
+def _body(device, wall: bool = True, seed=3):
+    rng = np.random.default_rng(seed)
+    dx = 0.01
+    x = lattice(12, 9, dx) + rng.uniform(-0.1, 0.1, (108, 2)) * dx
+    walls = [Wall(point=(0.0, 0.0), normal=(0.0, 1.0), no_slip=True)] if wall else []
+    model = block_model(x, dx, device, walls=walls, ghost_capacity=12 * 4 if wall else 0)
+    state = model.state(v=rng.normal(size=x.shape), rho=STEEL.density * (1 + 1e-3 * rng.normal(size=len(x))))
+    S = rng.normal(scale=1e7, size=(len(x), 2, 2))
+    state.S.assign((0.5 * (S + S.transpose(0, 2, 1))).astype(np.float32))
+    return model, state
+
+
+def _own_gradient_rates(solver, state):
+    """The rates pass with ``own_gradient`` on ``state``, with the gradients the fields hold."""
+    m, r = solver.model, solver.rates
+    solver.ghosts.fill(state, solver.scheme)
+    launch_rates(solver.scheme, solver.neighbours, solver.fields(state), solver.prm, m.kind, m.body_force, r, m.n_real,
+                 m.device, solver.build, own_gradient=True)
+    return [a.numpy()[: m.n_real] for a in (r.drho, r.dv, r.dS, r.dp)]
+
+
+@pytest.mark.parametrize("variant", VARIANTS, ids=["+".join(v) for v in VARIANTS])
+def test_own_gradient_equals_the_renormalisation_pass(device, variant):
+    """With the gradients of the same state, the rates pass that sums grad U itself gives the rates
+    of the one that reads the renormalisation pass's grad U (an independent sum), to round-off, a
+    no-slip ghost wall included; with the gradients of another state the pair forces of a free
+    body still sum to zero (the lag keeps momentum)."""
+    for wall in (True, False):
+        model, state = _body(device, wall)
+        solver = Solver(model, get_scheme(*variant))
+        solver.evaluate(state)  # renormalisation and rates of state
+        r = solver.rates
+        ref = [a.numpy()[: model.n_real].copy() for a in (r.drho, r.dv, r.dS, r.dp)]
+        got = _own_gradient_rates(solver, state)
+        for name, a, b in zip(("drho", "dv", "dS", "dp"), got, ref):
+            assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max()), (name, wall)
+        assert np.abs(ref[2]).max() > 0 and np.abs(ref[0]).max() > 0
+    # the free body's positions and velocities move on, its gradients stay those of the first state
+    rng = np.random.default_rng(9)
+    x = state.x.numpy()
+    x[: model.n_real] += rng.uniform(-0.02, 0.02, (model.n_real, 2)) * 0.01
+    state.x.assign(x)
+    state.v.assign((state.v.numpy() * 1.1).astype(np.float32))
+    got = _own_gradient_rates(solver, state)
+    f = model.mass_host[:, None] * got[1]
+    assert np.linalg.norm(f.sum(axis=0)) < 1e-5 * np.abs(f).sum()
+
+
+def test_option_is_checked():
+    model, _ = _body("cpu")
+    with pytest.raises(ValueError, match="midpoint_gradients"):
+        Solver(model, get_scheme("delta"), midpoint_gradients="stale")
+
+
+@pytest.mark.parametrize("variant", [VARIANTS[0], VARIANTS[3]], ids=["delta", "riemann_sigma+test1"])
+def test_step_start_gradients_converge_to_the_fresh_step(device, variant):
+    """The lag is of the order of the time step: over the same simulated time, the difference
+    between the two steppers halves with the time step (first order; the fresh midpoint stepper is
+    second order). Measured (CPU, this rough random state): ratios 2.03 (delta) and 1.97
+    (riemann_sigma+test1). A wrong lag (e.g. the midpoint's rates with the step start's
+    velocities) would not converge."""
+    model, _ = _body(device, wall=False)
+    v0 = np.random.default_rng(4).normal(size=(model.n_real, 2))
+    out = {}
+    for mode in ("fresh", "step_start"):
+        solver = Solver(model, get_scheme(*variant), midpoint_gradients=mode)
+        dt = solver.stable_dt(model.state(v=v0))
+        for k in (2, 4):
+            a, b = model.state(v=v0), model.state()
+            solver.set_dt(dt / k)
+            solver.advance(a, b, 8 * k)
+            out[mode, k] = np.concatenate([a.v.numpy()[: model.n_real].ravel(), a.S.numpy()[: model.n_real].ravel() / 1e7])
+    diff = [np.abs(out["fresh", k] - out["step_start", k]).max() for k in (2, 4)]
+    assert diff[1] > 0
+    assert diff[0] / diff[1] > 1.8
+
+
+@pytest.mark.parametrize("lanes", [4, 32])
+def test_own_gradient_with_lanes_gives_the_serial_rates(device, lanes, monkeypatch):
+    """Several threads per particle reduce the own grad U and div U with the other sums (one
+    packed vector, `interactions.partial_sums`): the same rates as one thread per particle."""
+    monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
+    model, state = _body(device)
+    variant = get_scheme("riemann_sigma", "test2", "quadratic", "consistent")
+    rates = []
+    for n in (1, lanes):
+        solver = Solver(model, variant, lanes=n)
+        assert solver.lanes == n
+        solver.evaluate(state)
+        rates.append(_own_gradient_rates(solver, state))
+    for a, b in zip(rates[1], rates[0]):
+        assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max())
