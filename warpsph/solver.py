@@ -66,11 +66,12 @@ class Rates:
 
 MIDPOINT_GRADIENTS = ("fresh", "step_start")
 
-#: ``lanes=None`` on CUDA: a block of COOPERATIVE_LANES threads per particle below this many real
-#: particles, else one thread each. Measured on an H200 (docs/PERFORMANCE.md): 32 lanes win 2.9-3.1x
-#: on the 5 060-particle beam and 1.1-1.2x at 20 120; one thread wins 3.4-4x at 1 M.
+#: ``lanes=None`` on CUDA: COOPERATIVE_LANES threads per particle below this many real particles, else
+#: one thread each. Measured on an H100 (docs/PERFORMANCE.md item 9): on the 5 060-particle beam 8 lanes
+#: give 20 900 (delta) and 18 100 (riemann_sigma+test1) steps/s against 18 600 and 16 000 with 32 and
+#: 6 800 and 6 300 with one; at 1 M one thread wins 3.4-4x over 32 lanes.
 COOPERATIVE_BELOW = 32768
-COOPERATIVE_LANES = 32
+COOPERATIVE_LANES = 8
 
 
 def default_lanes(device, n_real: int) -> int:
