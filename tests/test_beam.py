@@ -63,6 +63,21 @@ def test_consistent_quadratic_beam_within_three_percent(tmp_path, device, scheme
     assert 0.9 < m["moment_peak_ratio_first_half_period"] < 1.1
 
 
+def test_step_start_midpoint_beam_within_three_percent(tmp_path, device):
+    """The case key ``solver.midpoint_gradients = "step_start"`` end to end (docs/PERFORMANCE.md
+    item 16) on the most accurate settings: riemann_sigma+test1 [quadratic, consistent], ghost
+    clamp. Measured (CPU): +1.66 % against +1.62 % for the fresh stepper, whose bound this is."""
+    case, res, out = _run(tmp_path, device, **{"solver.scheme": "riemann_sigma", "solver.muscl": "test1",
+                                               "solver.gradient": "quadratic", "solver.momentum": "consistent",
+                                               "solver.cfl": 0.2, "geometry.clamp": "ghosts", "time.end": 0.0095,
+                                               "solver.midpoint_gradients": "step_start"})
+    assert res.status == "ok"
+    m = report(out)
+    assert m["crossings"] >= 2
+    assert abs(m["period_error"]) < 0.03
+    assert 0.9 < m["moment_peak_ratio_first_half_period"] < 1.1
+
+
 def test_metrics_on_exact_theory_signal():
     """The report recovers period and amplitude of the analytic solution itself."""
     th = BeamTheory(200e9, 0.3, 7800.0, 0.5, 0.04, 3.75, -65e-6)
