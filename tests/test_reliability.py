@@ -15,7 +15,9 @@ import h5py
 import numpy as np
 import pytest
 
+import warpsph
 from warpsph import checkpoint as ckpt
+from warpsph.case import CaseError
 from warpsph.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,6 +78,15 @@ def test_bad_override_is_refused(sets, needle, capsys, tmp_path):
     assert "Traceback" not in err
     assert _errors_only(err)
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_fixed_dt_beyond_the_cfl_is_accepted_when_asked():
+    """A stability study (tools/cfl_limit.py, cases/sweeps/beam_cfl.toml) asks for fixed steps
+    above solver.cfl h / c_l: ``time.dt_beyond_cfl`` accepts them; the probe interval rule stays."""
+    case = warpsph.load_case(BEAM, {"time.dt": 1e-5, "time.probe_interval": 4e-5, "time.dt_beyond_cfl": True})
+    assert case["time.dt"] == 1e-5
+    with pytest.raises(CaseError, match="half of time.probe_interval"):
+        warpsph.load_case(BEAM, {"time.dt": 1e-5, "time.probe_interval": 1e-5, "time.dt_beyond_cfl": True})
 
 
 BEAM_TEXT = Path(BEAM).read_text()

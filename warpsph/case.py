@@ -70,6 +70,8 @@ COMMON = {
     "time": {
         "end": Key(float, check=_pos, rule="> 0", doc="simulated time [s] after the scene's time origin (first contact for the wedge)"),
         "dt": Key(float, 0.0, _nonneg, ">= 0", "fixed time step [s]; 0 = acoustic CFL"),
+        "dt_beyond_cfl": Key(bool, False, doc="accept a fixed time.dt above the acoustic limit solver.cfl h / c_l "
+                             "(stability studies: cases/sweeps/beam_cfl.toml, tools/cfl_limit.py)"),
         "probe_interval": Key(float, 1.0e-5, _pos, "> 0", "probe sampling interval [s]"),
         "snapshot_interval": Key(float, 0.0, _nonneg, ">= 0", "snapshot interval [s]; 0 = first and last only"),
         "checkpoint_interval": Key(float, 0.0, _nonneg, ">= 0",
@@ -224,12 +226,13 @@ def _check_time(out: dict, acoustic) -> list:
         if t["dt"] > 0.5 * t["probe_interval"]:
             problems.append(f"time.dt = {t['dt']:g} s must be at most half of time.probe_interval "
                             f"({0.5 * t['probe_interval']:g} s): a probe interval holds an even number of steps")
-        if acoustic is not None:
+        if acoustic is not None and not t["dt_beyond_cfl"]:
             h, c = acoustic(out)
             limit = s["cfl"] * h / c
             if t["dt"] > limit * (1 + 1e-9):
                 problems.append(f"time.dt = {t['dt']:g} s exceeds the acoustic limit solver.cfl h / c_l = "
-                                f"{s['cfl']:g} x {h:.4g} m / {c:.5g} m/s = {limit:.4g} s")
+                                f"{s['cfl']:g} x {h:.4g} m / {c:.5g} m/s = {limit:.4g} s (time.dt_beyond_cfl = true "
+                                "accepts it, for stability studies)")
     return problems
 
 
