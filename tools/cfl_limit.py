@@ -26,6 +26,7 @@ import warp as wp
 import warpsph
 from warpsph.scenes import beam_material
 from warpsph.schemes import MUSCL_OPTIONS
+from warpsph.solver import MIDPOINT_GRADIENTS
 from warpsph.stability import assess_file
 from warpsph.sweep import TABLE, point_key, read_table, run_file_name, run_point
 
@@ -55,7 +56,7 @@ def probe(spec, scheme, muscl, cfl, base, log):
     row = {"key": key, **run_point(spec, over, out, warpsph.run, log), "cfl": cfl}  # the nominal CFL
     with table.open("a") as f:
         f.write(json.dumps(row, default=float) + "\n")
-    if not row["status"].startswith(("ok", "diverged", "stopped")):
+    if not row["status"].startswith(("ok", "diverged", "stopped", "failed")):  # failed: the run guard stopped it
         raise RuntimeError(f"{scheme}+{muscl} at CFL {cfl}: {row['status']}")  # a tool failure, not instability
     return row
 
@@ -92,6 +93,8 @@ def main():
     p.add_argument("--tol", type=float, default=0.05)
     p.add_argument("--device", default="cpu")
     p.add_argument("--output", default="out/cfl_limit")
+    p.add_argument("--midpoint-gradients", default="fresh", choices=MIDPOINT_GRADIENTS,
+                   help="solver.midpoint_gradients of every probe (default fresh)")
     p.add_argument("--verbose", action="store_true", help="show the runs' progress lines")
     args = p.parse_args()
     wp.config.quiet = True
@@ -101,8 +104,11 @@ def main():
     (spec["output"] / "runs").mkdir(parents=True, exist_ok=True)
     log = (lambda m: print(m, file=sys.stderr, flush=True)) if args.verbose else (lambda m: None)
     base = {"geometry.resolution": args.resolution, "time.end": args.end, "time.snapshot_interval": args.end / 10,
-            "time.progress_interval": 0.5, "time.probe_interval": 1e-5}
+            "time.progress_interval": 0.5, "time.probe_interval": 1e-5, "time.dt_beyond_cfl": True}
+    if args.midpoint_gradients != "fresh":
+        base["solver.midpoint_gradients"] = args.midpoint_gradients
     print(f"beam H/dx = {args.resolution}, {args.end * 1e3:g} ms per run, device {args.device}, "
+          f"midpoint gradients {args.midpoint_gradients}, "
           f"CFL in [{args.lo}, {args.hi}], tol {args.tol}")
     print(f"{'scheme':22s} {'stable CFL':>10s} {'fails at':>9s} {'failure t [ms]':>14s}  detectors")
     for lab in labels:
