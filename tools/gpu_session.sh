@@ -11,6 +11,9 @@
 #   tools/gpu_session.sh brief     under 5 minutes: the CUDA lanes tests, then the beam with 1, 4, 8 and 32 lanes
 #   tools/gpu_session.sh first     under 7 minutes: the CUDA lanes tests, the beam with every lane count (1 to 32),
 #                                  the 1 M block with register caps none and 128
+#   tools/gpu_session.sh open      under 6 minutes: what the H100 rows of 2026-12-15 left open: lanes 1 to 32 at
+#                                  H/dx 40 (the one-thread crossover), the 4 M block fresh and step_start, the wedge
+#                                  (H/dx 6) fresh and step_start as whole runs
 #   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40, 4 to 16 with
 #                                  register caps 168 and 128; at 1 M exact and fast math, caps none, 168, 128;
 #                                  with bench_head/ (an earlier checkout, git-excluded) its rows first
@@ -75,6 +78,16 @@ first)
     (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 100 $B --beam 20 --sizes 1000000 --schemes delta \
       riemann_sigma+test1 --lanes 1 32 --budget-s 80 --json "$OUT/bench_head.json" 2>&1 | tee "$OUT/bench_head.txt")
   fi ;;
+open)
+  timeout 120 $B --beam 40 --sizes --schemes delta riemann_sigma+test1 --lanes 1 4 8 16 32 --budget-s 100 \
+    --json "$OUT/bench_open_lanes40.json" 2>&1 | tee "$OUT/bench_open_lanes40.txt"
+  timeout 100 $B --beam --sizes 4000000 --schemes delta riemann_sigma+test1 --midpoint-gradients fresh step_start \
+    --budget-s 80 --json "$OUT/bench_open_4m.json" 2>&1 | tee "$OUT/bench_open_4m.txt"
+  for g in fresh step_start; do
+    timeout 60 python3 -m warpsph.cli run cases/wedge.toml --device cuda:0 --set geometry.resolution=6 \
+      --set solver.midpoint_gradients=$g --out "/tmp/wedge_$g.h5" 2>&1 | tail -2 | tee "$OUT/wedge_$g.txt"
+    python3 tools/wedge_summary.py "/tmp/wedge_$g.h5" 2>&1 | tail -1 | tee -a "$OUT/wedge_$g.txt"
+  done ;;
 lanes)
   if [ -d bench_head ]; then  # the step before this phase's changes (git archive <rev>, git-excluded), same machine
     (cd bench_head && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \
