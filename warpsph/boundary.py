@@ -32,6 +32,8 @@ from .fields import Fields, mat42
 from .model import MaterialProps
 from .stress import eos_pressure
 
+wp.set_module_options({"enable_backward": False})  # no adjoints: nothing differentiates the step
+
 
 @wp.kernel
 def find_ghosts(x: wp.array(dtype=wp.vec2), wall_point: wp.array(dtype=wp.vec2), wall_normal: wp.array(dtype=wp.vec2),
@@ -49,7 +51,7 @@ def find_ghosts(x: wp.array(dtype=wp.vec2), wall_point: wp.array(dtype=wp.vec2),
 
 @functools.cache
 def fill_kernel(stress_pressure: bool):
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", module_options={"enable_backward": False})
     def fill_ghosts(
         count: wp.array(dtype=wp.int32), source: wp.array(dtype=wp.int32), wall_of: wp.array(dtype=wp.int32),
         n_real: int, park: wp.vec2, body_force: wp.vec2,

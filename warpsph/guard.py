@@ -25,6 +25,8 @@ import warp as wp
 
 from .model import FREE
 
+wp.set_module_options({"enable_backward": False})  # no adjoints: nothing differentiates the step
+
 CHECKS = ("x", "v", "rho", "p", "S", "domain", "energy")  # the kernels use these positions 0..6
 WHAT = {
     "x": "non-finite position x",

@@ -111,7 +111,7 @@ def advance_func(stress_pressure: bool):
 def advance_kernel(stress_pressure: bool):
     step = advance_func(stress_pressure)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", module_options={"enable_backward": False})
     def advance(a: Advance, drho: wp.array(dtype=float), dv: wp.array(dtype=wp.vec2), dS: wp.array(dtype=wp.mat22),
                 dp: wp.array(dtype=float)):
         i = wp.tid()

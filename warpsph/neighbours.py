@@ -52,6 +52,8 @@ from .layout import strided_view
 from .model import PRESCRIBED
 from .smoothing import SUPPORT
 
+wp.set_module_options({"enable_backward": False})  # no adjoints: nothing differentiates the step
+
 SKIN = 0.3  #: default skin, in units of h (a particle may move 0.15 h between rebuilds)
 
 
@@ -194,8 +196,9 @@ class LoopBuild:
         return self.block_dim // self.lanes if self.lanes > 1 else 1
 
     def kernel_options(self) -> dict:
-        """Keyword arguments of ``wp.kernel`` for a pair-loop kernel (``module="unique"``)."""
-        o = {"module": "unique", "module_options": {"fast_math": self.fast_math}}
+        """Keyword arguments of ``wp.kernel`` for a pair-loop kernel (``module="unique"``; no adjoint:
+        nothing differentiates the step, and the adjoint doubled the compile time)."""
+        o = {"module": "unique", "module_options": {"fast_math": self.fast_math, "enable_backward": False}}
         if self.max_registers is not None:
             o["cuda_max_registers"] = self.max_registers
         return o

@@ -27,6 +27,8 @@ import warp as wp
 from .model import FREE, MaterialProps
 from .smoothing import SUPPORT, smoothing_funcs
 
+wp.set_module_options({"enable_backward": False})  # no adjoints: nothing differentiates the step
+
 _W, _ = smoothing_funcs(2)
 
 
