@@ -89,13 +89,16 @@ def gradient_weight(L: wp.mat22, K: mat23, gW: wp.vec2, q: wp.vec3) -> wp.vec2:
 def own_weight(quadratic: bool):
     """``weight(L_i, K_i, x_ji, r, gW, h)`` -> g_ij, the pair weight of particle i's
     renormalised gradient (grad phi_i = sum_j (phi_j - phi_i) g_ij V_j): L_i gW for the linear
-    fit, S_i^-1 (gW - w K_i q(d_ij)) for the quadratic one (the K term compiled in only then)."""
+    fit, S_i^-1 (gW - w K_i q(d_ij)) for the quadratic one (the K term compiled in only then),
+    with w = -F(r, h) = |gW| / r from the smoothing function (no square root or division: the
+    pair loop computed F(r, h) for gW already)."""
+    _, F = smoothing_funcs(2)
 
     @wp.func
     def weight(L: wp.mat22, K: mat23, x_ji: wp.vec2, r: float, gW: wp.vec2, h: float) -> wp.vec2:
         g = L * gW
         if wp.static(quadratic):
-            g = gradient_weight(L, K, gW, (wp.length(gW) / r) * quadratic_terms(x_ji, h))
+            g = gradient_weight(L, K, gW, -F(r, h) * quadratic_terms(x_ji, h))
         return g
 
     return weight
