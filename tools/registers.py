@@ -34,7 +34,9 @@ REGISTERS_PER_SM = 65536
 
 
 def cubin_attributes(path: Path) -> dict:
-    """{registers, frame_bytes} of the one kernel in a cubin (its ELF ``.nv.info`` sections)."""
+    """{registers, frame_bytes} of the one kernel in a cubin (its ELF ``.nv.info`` sections). The
+    pair loops are built without adjoints (`LoopBuild.kernel_options`), so their cubin holds the
+    forward kernel alone; a module with adjoints would hold two, and the last count read wins."""
     d = path.read_bytes()
     if d[:4] != b"\x7fELF":
         raise ValueError(f"{path} is not an ELF cubin")
