@@ -344,7 +344,7 @@ def parse_args(argv):
     p.add_argument("--skin", type=float, default=SKIN, help=f"neighbour-list skin [h] (default {SKIN}; 0: rebuild "
                    "before every evaluation)")
     p.add_argument("--lanes", type=int, nargs="+", default=[1], help="threads per particle in the pair loops; "
-                   "one row per value (default 1; a run's Solver takes 8 on CUDA below 32 768 particles)")
+                   "one row per value (default 1; a run's Solver takes solver.default_lanes: 8 to 1 on CUDA by size)")
     p.add_argument("--math", nargs="+", default=["exact"], choices=("exact", "fast"), help="one row set each: "
                    "exact (IEEE division and square root, default) or fast (CUDA --use_fast_math in the pair loops)")
     p.add_argument("--max-registers", type=int, nargs="+", default=[0], help="register caps per thread of the pair "

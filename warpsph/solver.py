@@ -66,17 +66,18 @@ class Rates:
 
 MIDPOINT_GRADIENTS = ("fresh", "step_start")
 
-#: ``lanes=None`` on CUDA: COOPERATIVE_LANES threads per particle below this many real particles, else
-#: one thread each. Measured on an H100 (docs/PERFORMANCE.md item 9): on the 5 060-particle beam 8 lanes
-#: give 20 900 (delta) and 18 100 (riemann_sigma+test1) steps/s against 18 600 and 16 000 with 32 and
-#: 6 800 and 6 300 with one; at 1 M one thread wins 3.4-4x over 32 lanes.
-COOPERATIVE_BELOW = 32768
-COOPERATIVE_LANES = 8
+#: ``lanes=None`` on CUDA: (below this many real particles, lanes per particle), the first that applies;
+#: one thread each above the last. Measured on an H100 (docs/PERFORMANCE.md item 9), delta and
+#: riemann_sigma+test1: best 8 (16 for delta) at 5 060 particles, 4 at 20 120, 2 at 50 000, 1 at
+#: 200 000 and 1 M; the bounds between are placed, not measured.
+LANES_BY_SIZE = ((10_000, 8), (32_768, 4), (100_000, 2))
 
 
 def default_lanes(device, n_real: int) -> int:
     """Threads per particle in the pair loops when the caller does not choose: one on the CPU."""
-    return COOPERATIVE_LANES if wp.get_device(device).is_cuda and n_real < COOPERATIVE_BELOW else 1
+    if not wp.get_device(device).is_cuda:
+        return 1
+    return next((lanes for below, lanes in LANES_BY_SIZE if n_real < below), 1)
 
 
 def compile_pair_loops(plans, device, max_workers: int = 8, stored: bool = False, step_start: bool = False):
