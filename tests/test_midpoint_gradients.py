@@ -111,3 +111,27 @@ def test_own_gradient_with_lanes_gives_the_serial_rates(device, lanes, monkeypat
         rates.append(_own_gradient_rates(solver, state))
     for a, b in zip(rates[1], rates[0]):
         assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max())
+
+
+def test_step_start_run_with_the_skin_list_equals_rebuilding_every_evaluation(device):
+    """Fast particles by a free-slip ghost wall: with skin 0 the midpoint rebuilds its list and
+    finds its ghosts again (other slots), so the step start's gradients must be mirrored into the
+    new slots; the run equals the skin-list run, which keeps the step start's slots, to round-off.
+    Without that mirror it fails (tried): the lattice row at 2h + 0.002 dx enters the band at the
+    first midpoint and shifts the slots after it."""
+    dx = 0.01
+    x = lattice(12, 8, dx, origin=(0.0, 0.502 * dx))  # row 2 at 2h + 0.002 dx: it enters the band at once
+    model = block_model(x, dx, device, walls=[Wall(point=(0.0, 0.0), normal=(0.0, 1.0), no_slip=False)],
+                        ghost_capacity=12 * 5)
+    rng = np.random.default_rng(3)
+    v = rng.normal(0.0, 100.0, x.shape)
+    v[:, 1] = -np.abs(v[:, 1])  # towards the wall: rows enter and leave the ghost band
+    out = {}
+    for skin in (0.3, 0.0):
+        solver = Solver(model, get_scheme("riemann_sigma", "test1"), skin=skin, midpoint_gradients="step_start")
+        a, b = model.state(v=v), model.state()
+        solver.set_dt(0.3 * solver.stable_dt(a))
+        solver.advance(a, b, 60)
+        out[skin] = a.x.numpy()[: len(x)], solver.neighbours.rebuilds()
+    assert out[0.3][1] < out[0.0][1]
+    assert np.allclose(out[0.3][0], out[0.0][0], rtol=0, atol=1e-6 * dx)
