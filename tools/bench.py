@@ -367,7 +367,7 @@ def parse_args(argv):
 
 
 def builds(args):
-    """The Solver build options of one row set each: fast_math x max_registers."""
+    """The Solver options of one row set each: fast_math x max_registers x midpoint_gradients."""
     return [{"fast_math": m == "fast", "max_registers": r or None, "midpoint_gradients": g}
             for m in args.math for r in args.max_registers for g in args.midpoint_gradients]
 

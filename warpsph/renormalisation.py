@@ -53,8 +53,8 @@ one material; pairs of two materials keep the paper's sums.
 from __future__ import annotations
 
 import functools
-from typing import Any
 import math
+from typing import Any
 
 import warp as wp
 
