@@ -30,24 +30,36 @@ def smoothing_funcs(dim: int):
     if dim not in NORMALISATION:
         raise ValueError(f"dimension must be 2 or 3, got {dim}")
     a_d = float(NORMALISATION[dim])
-    d = float(dim)
 
-    # q = r (1/h): in a pair loop 1/h and the powers of h are computed once, outside the loop
+    three = dim == 3
+
+    # The powers of 1/h are products of the reciprocal, not wp.pow: h is the same for every pair, so the
+    # compiler hoists 1/h and its products out of a pair loop, but not the branches of a pow
+    # (docs/PERFORMANCE.md item 18).
     @wp.func
     def W(r: float, h: float) -> float:
-        q = r * (1.0 / h)
+        ih = 1.0 / h
+        q = r * ih
         if q >= 2.0:
             return 0.0
         t = 1.0 - 0.5 * q
-        return a_d / wp.pow(h, d) * t * t * t * t * (2.0 * q + 1.0)
+        scale = a_d * ih * ih
+        if wp.static(three):
+            scale *= ih
+        return scale * t * t * t * t * (2.0 * q + 1.0)
 
     @wp.func
     def F(r: float, h: float) -> float:
-        q = r * (1.0 / h)
+        ih = 1.0 / h
+        q = r * ih
         if q >= 2.0:
             return 0.0
         t = 1.0 - 0.5 * q
-        return -5.0 * a_d / wp.pow(h, d + 2.0) * t * t * t
+        ih2 = ih * ih
+        scale = -5.0 * a_d * ih2 * ih2
+        if wp.static(three):
+            scale *= ih
+        return scale * t * t * t
 
     return W, F
 
