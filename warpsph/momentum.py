@@ -1,4 +1,8 @@
-"""Momentum-equation pair terms (D U_i / Dt contributions of neighbour j)."""
+"""Momentum-equation pair terms (D U_i / Dt contributions of neighbour j).
+
+Divisions by the particle's own rho_i (and by r^2) are written as products with 1 / rho_i (1 / r^2):
+rho_i is the same for every neighbour, so the compiler computes its reciprocal once, outside the
+pair loop, and one reciprocal of r^2 serves the terms that share it (docs/PERFORMANCE.md item 18)."""
 
 from __future__ import annotations
 
@@ -8,7 +12,7 @@ import warp as wp
 @wp.func
 def central_stress_force(sig_i: wp.mat22, sig_j: wp.mat22, rho_i: float, gW: wp.vec2, Vj: float) -> wp.vec2:
     """(sigma_i + sigma_j) grad W_ij V_j / rho_i: the pressure and deviatoric sums of eq. 17."""
-    return ((sig_i + sig_j) * gW) * (Vj / rho_i)
+    return ((sig_i + sig_j) * gW) * (Vj * (1.0 / rho_i))
 
 
 @wp.func
@@ -21,24 +25,24 @@ def consistent_stress_force(sig_i: wp.mat22, g_ij: wp.vec2, sig_j: wp.mat22, g_j
     W_ij and g_ji = -L_j grad_i W_ij, the kernel-gradient-corrected sum
     (sigma_i L_i + sigma_j L_j) grad W_ij. Antisymmetric in i, j: momentum is conserved.
     """
-    return (sig_i * g_ij - sig_j * g_ji) * (Vj / rho_i)
+    return (sig_i * g_ij - sig_j * g_ji) * (Vj * (1.0 / rho_i))
 
 
 @wp.func
 def artificial_viscosity(v_i: wp.vec2, v_j: wp.vec2, x_ji: wp.vec2, r: float, gW: wp.vec2,
                          Vj: float, rho_i: float, coef: float) -> wp.vec2:
     """alpha h c0 rho0 / rho_i pi_ij grad W_ij V_j, eq. 17 and 21; coef = alpha h c0 rho0."""
-    pi_ij = wp.dot(v_j - v_i, x_ji) / (r * r)
-    return (coef * pi_ij * Vj / rho_i) * gW
+    pi_ij = wp.dot(v_j - v_i, x_ji) * (1.0 / (r * r))
+    return (coef * pi_ij * Vj * (1.0 / rho_i)) * gW
 
 
 @wp.func
 def interface_pressure_force(p_star: float, rho_i: float, gW: wp.vec2, Vj: float) -> wp.vec2:
     """-2 p* grad W_ij V_j / rho_i, eq. 29."""
-    return (-2.0 * p_star * Vj / rho_i) * gW
+    return (-2.0 * p_star * Vj * (1.0 / rho_i)) * gW
 
 
 @wp.func
 def interface_traction_force(traction: wp.vec2, rho_i: float, gW_norm: float, Vj: float) -> wp.vec2:
     """2 sigma*_N |grad W_ij| V_j / rho_i, eq. 43 (traction on the interface facing j)."""
-    return (2.0 * gW_norm * Vj / rho_i) * traction
+    return (2.0 * gW_norm * Vj * (1.0 / rho_i)) * traction
