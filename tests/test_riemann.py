@@ -5,7 +5,7 @@ import pytest
 import warp as wp
 
 from helpers import STEEL, block_model, lattice
-from warpsph.riemann import solve_pressure, solve_stress
+from warpsph.riemann import minmod, solve_pressure, solve_stress
 from warpsph.schemes import MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_SCHEMES, get_scheme
 from warpsph.solver import Solver
 
@@ -92,6 +92,24 @@ def test_two_bars_meeting_compress(device):
 
 ALL = [(s, m, "linear", mom) for s, ms in MUSCL_OPTIONS.items() for m in ms for mom in MOMENTUM_OPTIONS]
 ALL += [(s, m, "quadratic", mom) for s in QUADRATIC_SCHEMES for m in MUSCL_OPTIONS[s] for mom in MOMENTUM_OPTIONS]
+
+
+@wp.kernel
+def _minmod(a: wp.array(dtype=float), b: wp.array(dtype=float), out: wp.array(dtype=float)):
+    k = wp.tid()
+    out[k] = minmod(a[k], b[k])
+
+
+def test_minmod_is_eq_48(device):
+    """minmod against eq. 48 as the paper writes it, max(0, min(a, b)) + min(0, max(a, b)), on every
+    sign combination, equal and zero arguments."""
+    rng = np.random.default_rng(48)
+    v = np.concatenate([rng.normal(size=200), [0.0, -0.0, 1.0, -1.0, 2.5, -2.5]]).astype(np.float32)
+    a, b = (x.ravel() for x in np.meshgrid(v, v))
+    out = wp.zeros(a.size, dtype=float, device=device)
+    wp.launch(_minmod, a.size, inputs=[wp.array(a, device=device), wp.array(b, device=device), out], device=device)
+    ref = np.maximum(0.0, np.minimum(a, b)) + np.minimum(0.0, np.maximum(a, b))
+    np.testing.assert_array_equal(out.numpy(), ref)
 
 
 @pytest.mark.parametrize("scheme,muscl,gradient,momentum", ALL)

@@ -81,8 +81,9 @@ def solve_stress(e: wp.vec2, vL: wp.vec2, sigL: wp.mat22, ZlL: float, ZtL: float
 
 @wp.func
 def minmod(a: float, b: float) -> float:
-    """Eq. 48: max(0, min(a, b)) + min(0, max(a, b))."""
-    return wp.max(0.0, wp.min(a, b)) + wp.min(0.0, wp.max(a, b))
+    """Eq. 48, max(0, min(a, b)) + min(0, max(a, b)), as max(min(a, b), min(0, max(a, b))): the same
+    value (the smaller magnitude where the signs agree, else 0) in four min/max and no addition."""
+    return wp.max(wp.min(a, b), wp.min(0.0, wp.max(a, b)))
 
 
 @wp.func
