@@ -35,10 +35,11 @@ from .stress import deviatoric_rate, volumetric_rate
 
 @functools.cache
 def partial_sums(tensor: bool, divergence: bool):
-    """``(pack, unpack)``: the rates pass's partial sums (D rho/Dt, DU/Dt and, where built, the
+    """``(pack, unpack, size)``: the rates pass's partial sums (D rho/Dt, DU/Dt and, where built, the
     gradient sum of U: eq. 45's face term and/or the pass's own grad U; and the own div U) as one
-    float vector, reduced over a particle's lanes in one `lane_sum`."""
-    V = wp.types.vector(length=3 + 4 * int(tensor) + int(divergence), dtype=float)
+    float vector of ``size`` entries, reduced over a particle's lanes in one `lane_sum`."""
+    size = 3 + 4 * int(tensor) + int(divergence)
+    V = wp.types.vector(length=size, dtype=float)
     put2, get2 = flat((2,))
     put22, get22 = flat((2, 2))
     at = 3 + 4 * int(tensor)
@@ -64,7 +65,7 @@ def partial_sums(tensor: bool, divergence: bool):
             div = s[wp.static(at)]
         return s[0], wp.static(get2)(s, 1), face, div
 
-    return pack, unpack
+    return pack, unpack, size
 
 
 @functools.cache
@@ -87,7 +88,7 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
     lanes = build.lanes
     thread = pair_thread(build)
     total = lane_sum(build)
-    pack, unpack = partial_sums(tensor, divergence)
+    pack, unpack, size = partial_sums(tensor, divergence)
 
     @wp.kernel(**build.kernel_options())
     def rates(
@@ -129,12 +130,12 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         Ki = mat23()  # the quadratic fit's K_i, read only under that fit
         if wp.static(scheme.gradient == "quadratic"):
             Ki = K[i]
-        acc_rho = float(0.0)
-        acc = wp.vec2()
-        face = wp.mat22()  # eq. 45's face term, plus the own grad U (eq. 30) under own_gradient
-        div = float(0.0)  # the own div U, apart, where the consistent continuity needs it
+        # the partial sums, packed (`partial_sums`) and added to in place component by component: a sum
+        # assigned inside the loop's branch costs a select per component and neighbour (item 18)
+        sums = wp.static(pack)(0.0, wp.vec2(), wp.mat22(), 0.0)
         for k in range(t[1], t[2], wp.static(lanes)):
-            j = index[k, i]
+            j = wp.max(index[k, i], 0)  # a listed index, >= 0: max tells the compiler, which drops Warp's
+            # negative-index wrap from every array read at j (docs/PERFORMANCE.md item 18)
             x_ji = x[j] - xi
             r = wp.length(x_ji)
             if r < radius and mass[j] > 0.0:
@@ -142,21 +143,27 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
                 Vj = mass[j] / other.rho
                 gW = -F(r, h) * x_ji
                 fl = wp.static(flux)(own, other, x_ji, r, gW, Vj, prm)
-                acc_rho += fl.drho
-                acc += fl.acc
+                face = wp.mat22()  # eq. 45's face term, plus the own grad U (eq. 30) under own_gradient
+                div = float(0.0)  # the own div U, apart, where the consistent continuity needs it
                 if wp.static(tensor):
-                    if other.material == own.material:  # own body only (see renormalisation.py)
-                        g = wp.static(weight)(Li, Ki, x_ji, r, gW, h)
-                        du = wp.vec2()
-                        if wp.static(faces):
-                            du = 2.0 * fl.face_dv
-                        if wp.static(own_gradient):
-                            du += other.v - own.v
-                        face += wp.outer(du, g) * Vj
-                        if wp.static(divergence):
-                            div += wp.dot(other.v - own.v, g) * Vj
+                    # own body only (see renormalisation.py): a 0/1 factor rather than a branch, whose
+                    # merge would cost a select per component (item 18)
+                    Vg = Vj * float(other.material == own.material)
+                    g = wp.static(weight)(Li, Ki, x_ji, r, gW, h)
+                    du = wp.vec2()
+                    if wp.static(faces):
+                        du = 2.0 * fl.face_dv
+                    if wp.static(own_gradient):
+                        du += other.v - own.v
+                    face = wp.outer(du, g) * Vg
+                    if wp.static(divergence):
+                        div = wp.dot(other.v - own.v, g) * Vg
+                pair = wp.static(pack)(fl.drho, fl.acc, face, div)
+                for c in range(wp.static(size)):
+                    sums[c] += pair[c]
         if wp.static(lanes > 1):  # the lanes' partial sums, reduced together
-            acc_rho, acc, face, div = wp.static(unpack)(wp.static(total)(wp.static(pack)(acc_rho, acc, face, div), b))
+            sums = wp.static(total)(sums, b)
+        acc_rho, acc, face, div = wp.static(unpack)(sums)
         if t[3] == 0:
             return
         gv = face

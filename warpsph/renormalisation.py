@@ -128,10 +128,10 @@ def guarded_inverse(M: wp.mat22, floor: float) -> wp.mat22:
 
 @functools.cache
 def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool):
-    """``(pack, unpack)``: the renormalisation pass's partial sums (M, grad U and the selected raw
-    gradient sums; the quadratic fit's B, Q and second-order sums) as one float vector, reduced
-    over a particle's lanes in one `lane_sum`. Sums the build leaves out take no room; unpack
-    returns them as it is given them."""
+    """``(pack, unpack, size)``: the renormalisation pass's partial sums (M, grad U and the selected
+    raw gradient sums; the quadratic fit's B, Q and second-order sums) as one float vector of
+    ``size`` entries, reduced over a particle's lanes in one `lane_sum`. Sums the build leaves out
+    take no room; unpack returns them as it is given them."""
     parts = [("M", (2, 2), True), ("gv", (2, 2), True), ("gr", (2,), need_rho), ("gp", (2,), need_p),
              ("gs", (4, 2), need_sigma), ("B", (2, 3), quadratic), ("Q", (3, 3), quadratic),
              ("gv2", (2, 3), quadratic), ("gs2", (4, 3), quadratic and need_sigma)]
@@ -184,7 +184,7 @@ def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool
                 gs2 = wp.static(get43)(s, wp.static(at["gs2"]))
         return wp.static(get22)(s, 0), wp.static(get22)(s, 4), gr, gp, gs, B, Q, gv2, gs2
 
-    return pack, unpack
+    return pack, unpack, size
 
 
 @functools.cache
@@ -204,7 +204,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
     lanes = build.lanes
     thread = pair_thread(build)
     total = lane_sum(build)
-    pack, unpack = partial_sums(need_rho, need_p, need_sigma, quadratic)
+    pack, unpack, size = partial_sums(need_rho, need_p, need_sigma, quadratic)
 
     @wp.kernel(**build.kernel_options())
     def renormalise(count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32), f: Fields, h: float,
@@ -225,44 +225,49 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
         rho_i = rho[i]
         p_i = p[i]
         material_i = material[i]
-        M = wp.mat22()
-        gv = wp.mat22()
-        gr = wp.vec2()
-        gp = wp.vec2()
-        gs = mat42()
-        B = mat23()
-        Q = wp.mat33()
-        gv2 = mat23()
-        gs2 = mat43()
+        # the partial sums, packed (`partial_sums`) and added to in place component by component: a sum
+        # assigned inside the loop's branch costs a select per component and neighbour (item 18)
+        sums = wp.static(pack)(wp.mat22(), wp.mat22(), wp.vec2(), wp.vec2(), mat42(), mat23(), wp.mat33(), mat23(),
+                               mat43())
         si = sigma4(p_i, S[i])
         for k in range(t[1], t[2], wp.static(lanes)):
-            j = index[k, i]
+            j = wp.max(index[k, i], 0)  # a listed index, >= 0: max tells the compiler, which drops Warp's
+            # negative-index wrap from every array read at j (docs/PERFORMANCE.md item 18)
             d = x[j] - xi
             r = wp.length(d)
             if r < radius and mass[j] > 0.0 and material[j] == material_i:
                 w = -F(r, h) * (mass[j] / rho[j])
                 gW = w * d  # grad_i W_ij V_j
-                M += wp.outer(d, gW)
                 dv = v[j] - vi
-                gv += wp.outer(dv, gW)
+                gr = wp.vec2()
+                gp = wp.vec2()
+                gs = mat42()
+                B = mat23()
+                Q = wp.mat33()
+                gv2 = mat23()
+                gs2 = mat43()
                 if wp.static(need_rho):
-                    gr += (rho[j] - rho_i) * gW
+                    gr = (rho[j] - rho_i) * gW
                 if wp.static(need_p):
-                    gp += (p[j] - p_i) * gW
+                    gp = (p[j] - p_i) * gW
                 dsig = wp.vec4()
                 if wp.static(need_sigma):
                     dsig = sigma4(p[j], S[j]) - si
-                    gs += wp.outer(dsig, gW)
+                    gs = wp.outer(dsig, gW)
                 if wp.static(quadratic):
                     q = quadratic_terms(d, h)
-                    B += wp.outer(d, w * q)
-                    Q += wp.outer(q, w * q)
-                    gv2 += wp.outer(dv, w * q)
+                    B = wp.outer(d, w * q)
+                    Q = wp.outer(q, w * q)
+                    gv2 = wp.outer(dv, w * q)
                     if wp.static(need_sigma):
-                        gs2 += wp.outer(dsig, w * q)
+                        gs2 = wp.outer(dsig, w * q)
+                pair = wp.static(pack)(wp.outer(d, gW), wp.outer(dv, gW), gr, gp, gs, B, Q, gv2, gs2)
+                for c in range(wp.static(size)):
+                    sums[c] += pair[c]
         if wp.static(lanes > 1):  # the lanes' partial sums, reduced together
-            sums = wp.static(total)(wp.static(pack)(M, gv, gr, gp, gs, B, Q, gv2, gs2), b)
-            M, gv, gr, gp, gs, B, Q, gv2, gs2 = wp.static(unpack)(sums, gr, gp, gs, B, Q, gv2, gs2)
+            sums = wp.static(total)(sums, b)
+        M, gv, gr, gp, gs, B, Q, gv2, gs2 = wp.static(unpack)(sums, wp.vec2(), wp.vec2(), mat42(), mat23(), wp.mat33(),
+                                                              mat23(), mat43())
         if t[3] == 0:
             return
         L_lin = guarded_inverse(M, EIG_FLOOR)
