@@ -10,12 +10,20 @@ frame (EIATTR_FRAME_SIZE, the spills). With blocks of B threads (``LoopBuild.blo
 or 32 at 32 lanes) a multiprocessor of 64 K registers holds floor(65536 / (B regs)) blocks
 (registers counted in steps of 8, 32 blocks at most): the table's "warps/SM" column (at most 64). Occupancy is what the registers allow; shared memory and the 32-block limit
 are not counted (the pair loops of one thread per particle use no shared memory).
+
+With ``--cuobjdump PATH`` (CUDA's disassembler; without a CUDA toolkit, ``pip install
+nvidia-cuda-cuobjdump`` puts one in site-packages/nvidia/cu13/bin) the table also gives the SASS
+instructions of each pass's pair loop: the body of the innermost loop that loads from memory (the
+list walk), counted statically, slow paths of division and square root included (docs/PERFORMANCE.md
+item 18 counts with it).
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import struct
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -63,10 +71,34 @@ def cubin_attributes(path: Path) -> dict:
     return out
 
 
-def kernel_attributes(kernel, block_dim: int, arch: int, workdir: Path) -> dict:
+SASS_LINE = re.compile(r"/\*([0-9a-f]{4,})\*/\s+(?:@!?U?P\w+\s+)?([A-Z0-9_.]+)([^;]*);")
+
+
+def loop_instructions(sass: str) -> int:
+    """SASS instructions in the innermost loop of ``sass`` (cuobjdump -sass of one kernel) that
+    holds at least four global loads: the span from a backward branch's target to the branch. The
+    grid-stride loop around the whole kernel and the slow-path subroutines are not it."""
+    ins = [(int(m.group(1), 16), m.group(2), m.group(3)) for m in map(SASS_LINE.search, sass.splitlines()) if m]
+    loops = []
+    for at, op, args in ins:
+        if op == "BRA":
+            target = int(args.split()[-1], 16)
+            body = [o for a, o, _ in ins if target <= a <= at]
+            if target < at and sum(o.startswith("LDG") for o in body) >= 4:
+                loops.append(len(body))
+    if not loops:
+        raise ValueError("no pair loop found in the SASS")
+    return min(loops)
+
+
+def kernel_attributes(kernel, block_dim: int, arch: int, workdir: Path, cuobjdump: str | None = None) -> dict:
     kernel.module.options["block_dim"] = block_dim
     paths = wp.compile_aot_module(kernel.module, arch=arch, module_dir=workdir / kernel.key, use_ptx=False)
-    return cubin_attributes(Path(paths[0]))
+    out = cubin_attributes(Path(paths[0]))
+    if cuobjdump:
+        sass = subprocess.run([cuobjdump, "-sass", str(paths[0])], capture_output=True, text=True, check=True).stdout
+        out["loop"] = loop_instructions(sass)
+    return out
 
 
 def main(argv=None):
@@ -77,11 +109,13 @@ def main(argv=None):
     p.add_argument("--max-registers", type=int, nargs="+", default=[0], help="register caps; 0: the compiler's choice")
     p.add_argument("--fast-math", action="store_true")
     p.add_argument("--arch", type=int, default=90, help="compute capability x 10 (default 90: H100/H200)")
+    p.add_argument("--cuobjdump", help="path of cuobjdump: adds the SASS instructions of each pair loop")
     args = p.parse_args(argv)
     wp.config.quiet = True
     wp.init()
     print(f"sm_{args.arch}, blocks of LoopBuild.block_dim threads (128; 32 at 32 lanes), warp {wp.__version__}")
-    print(f"{'variant':36s} {'lanes':>5s} {'cap':>4s} {'pass':7s} {'regs':>5s} {'spill B':>8s} {'warps/SM':>9s}")
+    print(f"{'variant':36s} {'lanes':>5s} {'cap':>4s} {'pass':7s} {'regs':>5s} {'spill B':>8s} {'warps/SM':>9s}"
+          + (f" {'loop SASS':>9s}" if args.cuobjdump else ""))
     with tempfile.TemporaryDirectory() as tmp:
         for label in args.variants:
             scheme = variant_scheme(label)
@@ -89,11 +123,12 @@ def main(argv=None):
                 for cap in args.max_registers:
                     build = LoopBuild(lanes, args.fast_math, cap or None)
                     for name, k in (("renorm", renormalise_kernel(scheme, build)), ("rates", rates_kernel(scheme, build, True))):
-                        a = kernel_attributes(k, build.block_dim, args.arch, Path(tmp))
+                        a = kernel_attributes(k, build.block_dim, args.arch, Path(tmp), args.cuobjdump)
                         allocated = -(-a["registers"] // 8) * 8  # registers are allocated 8 at a time per thread
                         blocks = min(32, REGISTERS_PER_SM // (allocated * build.block_dim))  # 32 blocks/SM at most
                         print(f"{label:36s} {lanes:5d} {cap or '-':>4} {name:7s} {a['registers']:5d} {a['frame_bytes']:8d} "
-                              f"{min(64, blocks * build.block_dim // 32):9d}", flush=True)
+                              f"{min(64, blocks * build.block_dim // 32):9d}" + (f" {a['loop']:9d}" if "loop" in a else ""),
+                              flush=True)
 
 
 if __name__ == "__main__":
