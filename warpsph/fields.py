@@ -7,7 +7,7 @@ import functools
 
 import warp as wp
 
-from .model import MaterialProps
+from .model import MaterialProps, Record
 
 mat42 = wp.types.matrix(shape=(4, 2), dtype=float)
 mat23 = wp.types.matrix(shape=(2, 3), dtype=float)
@@ -17,6 +17,7 @@ mat23 = wp.types.matrix(shape=(2, 3), dtype=float)
 class Fields:
     """Views of one State plus the model arrays and the shared gradient scratch."""
 
+    rec: wp.array(dtype=Record)  #: x, v, rho, p and S of the particles, one record each (the pair loops' reads)
     x: wp.array(dtype=wp.vec2)
     v: wp.array(dtype=wp.vec2)
     rho: wp.array(dtype=float)
@@ -57,8 +58,8 @@ class Particle:
 @functools.cache
 def particle_reader(grad_rho: bool = False, grad_p: bool = False, slopes: bool = False, grad_sigma: bool = False,
                     L: bool = False, K: bool = False):
-    """``read(k, v, rho, p, S, material, materials, L, K, grad_rho, grad_p, grad_v_slope, grad_sigma)
-    -> Particle``: the state, material and the gradients selected at build time (``slopes``: the
+    """``read(k, rec, material, materials, L, K, grad_rho, grad_p, grad_v_slope, grad_sigma) -> Particle``:
+    the state (from the records), material and the gradients selected at build time (``slopes``: the
     MUSCL velocity slopes; ``L``, ``K``: the gradient's pair weights) from the arrays of `Fields`.
 
     It takes the arrays, not the `Fields` struct: the pair loops (`interactions.rates_kernel`,
@@ -68,16 +69,15 @@ def particle_reader(grad_rho: bool = False, grad_p: bool = False, slopes: bool =
     registers per thread against 56; docs/PERFORMANCE.md item 11)."""
 
     @wp.func
-    def read(k: int, v: wp.array(dtype=wp.vec2), rho: wp.array(dtype=float), p: wp.array(dtype=float),
-             S: wp.array(dtype=wp.mat22), material: wp.array(dtype=wp.int32), materials: wp.array(dtype=MaterialProps),
+    def read(k: int, rec: wp.array(dtype=Record), material: wp.array(dtype=wp.int32), materials: wp.array(dtype=MaterialProps),
              L_: wp.array(dtype=wp.mat22), K_: wp.array(dtype=mat23), grad_rho_: wp.array(dtype=wp.vec2),
              grad_p_: wp.array(dtype=wp.vec2), grad_v_slope: wp.array(dtype=wp.mat22),
              grad_sigma_: wp.array(dtype=mat42)) -> Particle:
         q = Particle()
-        q.v = v[k]
-        q.rho = rho[k]
-        q.p = p[k]
-        q.S = S[k]
+        q.v = rec[k].v
+        q.rho = rec[k].rho
+        q.p = rec[k].p
+        q.S = rec[k].S
         q.material = material[k]
         q.props = materials[q.material]
         if wp.static(L):
@@ -116,7 +116,7 @@ class PairFlux:
 
 def make_fields(state, model, scratch) -> Fields:
     f = Fields()
-    f.x, f.v, f.rho, f.p, f.S = state.x, state.v, state.rho, state.p, state.S
+    f.rec, f.x, f.v, f.rho, f.p, f.S = state.rec, state.x, state.v, state.rho, state.p, state.S
     f.mass, f.material, f.materials = model.mass, model.material, model.materials
     f.L, f.K, f.grad_rho, f.grad_p = scratch.L, scratch.K, scratch.grad_rho, scratch.grad_p
     f.grad_v, f.grad_v_slope, f.grad_sigma = scratch.grad_v, scratch.grad_v_slope, scratch.grad_sigma

@@ -108,11 +108,7 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         t = wp.static(thread)(a, b, count)  # (i, lane, listed, real): a padding thread walks nothing
         i = t[0]
         # the struct's arrays unpacked once, outside the loop (`fields.particle_reader`: registers)
-        x = f.x
-        v = f.v
-        rho = f.rho
-        p = f.p
-        S = f.S
+        rec = f.rec
         mass = f.mass
         material = f.material
         materials = f.materials
@@ -124,8 +120,8 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         grad_sigma = f.grad_sigma
         radius = prm.radius
         h = prm.h
-        xi = x[i]
-        own = wp.static(read)(i, v, rho, p, S, material, materials, L, K, grad_rho, grad_p, slopes, grad_sigma)
+        xi = rec[i].x
+        own = wp.static(read)(i, rec, material, materials, L, K, grad_rho, grad_p, slopes, grad_sigma)
         Li = L[i]
         Ki = mat23()  # the quadratic fit's K_i, read only under that fit
         if wp.static(scheme.gradient == "quadratic"):
@@ -136,10 +132,10 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         for k in range(t[1], t[2], wp.static(lanes)):
             j = wp.max(index[k, i], 0)  # a listed index, >= 0: max tells the compiler, which drops Warp's
             # negative-index wrap from every array read at j (docs/PERFORMANCE.md item 18)
-            x_ji = x[j] - xi
+            x_ji = rec[j].x - xi
             r = wp.length(x_ji)
             if r < radius and mass[j] > 0.0:
-                other = wp.static(read)(j, v, rho, p, S, material, materials, L, K, grad_rho, grad_p, slopes, grad_sigma)
+                other = wp.static(read)(j, rec, material, materials, L, K, grad_rho, grad_p, slopes, grad_sigma)
                 Vj = mass[j] / other.rho
                 gW = -F(r, h) * x_ji
                 fl = wp.static(flux)(own, other, x_ji, r, gW, Vj, prm)

@@ -212,6 +212,19 @@ class Model:
         return s
 
 
+@wp.struct
+class Record:
+    """One particle's state as a pair loop reads it of a neighbour: `State.record`'s 40 bytes, field by
+    field (`State.RECORD`). Read through `State.rec`, the fields of particle j share one address
+    computation instead of one per array (docs/PERFORMANCE.md item 18)."""
+
+    x: wp.vec2
+    v: wp.vec2
+    rho: float
+    p: float
+    S: wp.mat22
+
+
 class State:
     """Time-varying particle fields, each of shape (n_total,).
 
@@ -229,6 +242,7 @@ class State:
         p: pressures [Pa]; sigma = -p I + S.
         S: in-plane deviatoric stress [Pa], mat22; plane strain gives S_zz = -(S_xx + S_yy).
         record: (n_total, 10) float32, the storage of x, v, rho, p and S.
+        rec: the same storage as one `Record` per particle.
 
     Layout: the fields a pair loop reads of a neighbour (x, v, rho, p, S) are interleaved in one
     40-byte record per particle (``record``; x, v, rho, p, S at byte offsets 0, 8, 16, 20, 24),
@@ -245,6 +259,7 @@ class State:
         stride = 4 * self.RECORD_FLOATS
         for name, dtype, offset in self.RECORD:
             setattr(self, name, strided_view(self.record, 4 * offset, dtype, (n,), (stride,)))
+        self.rec = strided_view(self.record, 0, Record, (n,), (stride,))
         self.u = wp.zeros(n, dtype=wp.vec2, device=device)
         self.e = wp.zeros(n, dtype=float, device=device)
 
@@ -264,3 +279,14 @@ class State:
         out[:, 2, 2] = -(S[:, 0, 0] + S[:, 1, 1])
         out -= p[:, None, None] * np.eye(3)
         return out
+
+
+def _check_record_layout():
+    """`Record` must lay its fields where `State.RECORD` puts them (offsets in floats)."""
+    c = Record.ctype
+    offsets = {name: getattr(c, name).offset // 4 for name, _, _ in State.RECORD}
+    if offsets != {name: at for name, _, at in State.RECORD} or wp.types.type_size_in_bytes(Record) != 4 * State.RECORD_FLOATS:
+        raise RuntimeError(f"Record's layout {offsets} does not match State.RECORD")
+
+
+_check_record_layout()

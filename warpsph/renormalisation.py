@@ -213,32 +213,28 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
         t = wp.static(thread)(a, b, count)  # (i, lane, listed, real): a padding thread walks nothing
         i = t[0]
         # the struct's arrays unpacked once, outside the loop (`fields.particle_reader`: registers)
-        x = f.x
-        v = f.v
-        rho = f.rho
-        p = f.p
-        S = f.S
+        rec = f.rec  # a neighbour's x, v, rho, p and S through one address (`model.Record`)
         mass = f.mass
         material = f.material
-        xi = x[i]
-        vi = v[i]
-        rho_i = rho[i]
-        p_i = p[i]
+        xi = rec[i].x
+        vi = rec[i].v
+        rho_i = rec[i].rho
+        p_i = rec[i].p
         material_i = material[i]
         # the partial sums, packed (`partial_sums`) and added to in place component by component: a sum
         # assigned inside the loop's branch costs a select per component and neighbour (item 18)
         sums = wp.static(pack)(wp.mat22(), wp.mat22(), wp.vec2(), wp.vec2(), mat42(), mat23(), wp.mat33(), mat23(),
                                mat43())
-        si = sigma4(p_i, S[i])
+        si = sigma4(p_i, rec[i].S)
         for k in range(t[1], t[2], wp.static(lanes)):
             j = wp.max(index[k, i], 0)  # a listed index, >= 0: max tells the compiler, which drops Warp's
             # negative-index wrap from every array read at j (docs/PERFORMANCE.md item 18)
-            d = x[j] - xi
+            d = rec[j].x - xi
             r = wp.length(d)
             if r < radius and mass[j] > 0.0 and material[j] == material_i:
-                w = -F(r, h) * (mass[j] / rho[j])
+                w = -F(r, h) * (mass[j] / rec[j].rho)
                 gW = w * d  # grad_i W_ij V_j
-                dv = v[j] - vi
+                dv = rec[j].v - vi
                 gr = wp.vec2()
                 gp = wp.vec2()
                 gs = mat42()
@@ -247,12 +243,12 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
                 gv2 = mat23()
                 gs2 = mat43()
                 if wp.static(need_rho):
-                    gr = (rho[j] - rho_i) * gW
+                    gr = (rec[j].rho - rho_i) * gW
                 if wp.static(need_p):
-                    gp = (p[j] - p_i) * gW
+                    gp = (rec[j].p - p_i) * gW
                 dsig = wp.vec4()
                 if wp.static(need_sigma):
-                    dsig = sigma4(p[j], S[j]) - si
+                    dsig = sigma4(rec[j].p, rec[j].S) - si
                     gs = wp.outer(dsig, gW)
                 if wp.static(quadratic):
                     q = quadratic_terms(d, h)
