@@ -14,6 +14,9 @@
 #   tools/gpu_session.sh open      under 6 minutes: what the H100 rows of 2026-12-15 left open: lanes 1 to 32 at
 #                                  H/dx 40 (the one-thread crossover), the 4 M block fresh and step_start, the wedge
 #                                  (H/dx 6) fresh and step_start as whole runs
+#   tools/gpu_session.sh item18    under 5 minutes: PERFORMANCE item 18 on a GPU: the step of bench_head/ (git archive
+#                                  020a5ae, the commit before it, git-excluded, carried) against now at H/dx 20 (8
+#                                  lanes) and 1 M (one lane), fresh and step_start; then the CUDA pair-loop tests
 #   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40, 4 to 16 with
 #                                  register caps 168 and 128; at 1 M exact and fast math, caps none, 168, 128;
 #                                  with bench_head/ (an earlier checkout, git-excluded) its rows first
@@ -88,6 +91,17 @@ open)
       --set solver.midpoint_gradients=$g --out "/tmp/wedge_$g.h5" 2>&1 | tail -2 | tee "$OUT/wedge_$g.txt"
     python3 tools/wedge_summary.py "/tmp/wedge_$g.h5" 2>&1 | tail -1 | tee -a "$OUT/wedge_$g.txt"
   done ;;
+item18)
+  A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1"
+  if [ -d bench_head ]; then
+    (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 130 $B $A --midpoint-gradients fresh step_start --budget-s 110 \
+      --json "$OUT/bench_item18_head.json" 2>&1 | tee "$OUT/bench_item18_head.txt")
+  fi
+  timeout 130 $B $A --midpoint-gradients fresh step_start --budget-s 110 --json "$OUT/bench_item18.json" 2>&1 \
+    | tee "$OUT/bench_item18.txt"
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 110 python3 -m pytest -q --tb=short \
+    -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused)" tests/test_neighbours.py \
+    tests/test_midpoint_gradients.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
 lanes)
   if [ -d bench_head ]; then  # the step before this phase's changes (git archive <rev>, git-excluded), same machine
     (cd bench_head && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \
