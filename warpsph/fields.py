@@ -17,12 +17,7 @@ mat23 = wp.types.matrix(shape=(2, 3), dtype=float)
 class Fields:
     """Views of one State plus the model arrays and the shared gradient scratch."""
 
-    rec: wp.array(dtype=Record)  #: x, v, rho, p and S of the particles, one record each (the pair loops' reads)
-    x: wp.array(dtype=wp.vec2)
-    v: wp.array(dtype=wp.vec2)
-    rho: wp.array(dtype=float)
-    p: wp.array(dtype=float)
-    S: wp.array(dtype=wp.mat22)
+    rec: wp.array(dtype=Record)  #: x, v, rho, p and S of the particles, one record each (`State.rec`)
     mass: wp.array(dtype=float)
     material: wp.array(dtype=wp.int32)
     materials: wp.array(dtype=MaterialProps)
@@ -116,7 +111,7 @@ class PairFlux:
 
 def make_fields(state, model, scratch) -> Fields:
     f = Fields()
-    f.rec, f.x, f.v, f.rho, f.p, f.S = state.rec, state.x, state.v, state.rho, state.p, state.S
+    f.rec = state.rec
     f.mass, f.material, f.materials = model.mass, model.material, model.materials
     f.L, f.K, f.grad_rho, f.grad_p = scratch.L, scratch.K, scratch.grad_rho, scratch.grad_p
     f.grad_v, f.grad_v_slope, f.grad_sigma = scratch.grad_v, scratch.grad_v_slope, scratch.grad_sigma
