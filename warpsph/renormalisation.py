@@ -131,7 +131,7 @@ def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool
     """``(pack, unpack, size)``: the renormalisation pass's partial sums (M, grad U and the selected
     raw gradient sums; the quadratic fit's B, Q and second-order sums) as one float vector of
     ``size`` entries, reduced over a particle's lanes in one `lane_sum`. Sums the build leaves out
-    take no room; unpack returns them as it is given them."""
+    take no room; unpack returns them as zeros."""
     parts = [("M", (2, 2), True), ("gv", (2, 2), True), ("gr", (2,), need_rho), ("gp", (2,), need_p),
              ("gs", (4, 2), need_sigma), ("B", (2, 3), quadratic), ("Q", (3, 3), quadratic),
              ("gv2", (2, 3), quadratic), ("gs2", (4, 3), quadratic and need_sigma)]
@@ -168,8 +168,15 @@ def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool
         return s
 
     @wp.func
-    def unpack(s: Any, gr: wp.vec2, gp: wp.vec2, gs: mat42, B: mat23, Q: wp.mat33, gv2: mat23, gs2: mat43):
-        # the sums of s; the sums the build leaves out are returned as given
+    def unpack(s: Any):
+        # the sums of s; the sums the build leaves out are zero
+        gr = wp.vec2()
+        gp = wp.vec2()
+        gs = mat42()
+        B = mat23()
+        Q = wp.mat33()
+        gv2 = mat23()
+        gs2 = mat43()
         if wp.static(need_rho):
             gr = wp.static(get2)(s, wp.static(at["gr"]))
         if wp.static(need_p):
@@ -262,8 +269,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
                     sums[c] += pair[c]
         if wp.static(lanes > 1):  # the lanes' partial sums, reduced together
             sums = wp.static(total)(sums, b)
-        M, gv, gr, gp, gs, B, Q, gv2, gs2 = wp.static(unpack)(sums, wp.vec2(), wp.vec2(), mat42(), mat23(), wp.mat33(),
-                                                              mat23(), mat43())
+        M, gv, gr, gp, gs, B, Q, gv2, gs2 = wp.static(unpack)(sums)
         if t[3] == 0:
             return
         L_lin = guarded_inverse(M, EIG_FLOOR)
