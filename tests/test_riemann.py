@@ -5,7 +5,7 @@ import pytest
 import warp as wp
 
 from helpers import STEEL, block_model, lattice
-from warpsph.riemann import minmod, solve_pressure, solve_stress
+from warpsph.riemann import muscl_pair, muscl_pair_vec2, muscl_pair_vec4, solve_pressure, solve_stress
 from warpsph.schemes import MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_SCHEMES, get_scheme
 from warpsph.solver import Solver
 
@@ -95,21 +95,76 @@ ALL += [(s, m, "quadratic", mom) for s in QUADRATIC_SCHEMES for m in MUSCL_OPTIO
 
 
 @wp.kernel
-def _minmod(a: wp.array(dtype=float), b: wp.array(dtype=float), out: wp.array(dtype=float)):
+def _muscl_pairs(phi: wp.array(dtype=wp.vec2), s: wp.array(dtype=wp.vec2), out: wp.array(dtype=wp.vec2)):
     k = wp.tid()
-    out[k] = minmod(a[k], b[k])
+    out[k] = muscl_pair(phi[k][0], s[k][0], phi[k][1], s[k][1])
 
 
-def test_minmod_is_eq_48(device):
-    """minmod against eq. 48 as the paper writes it, max(0, min(a, b)) + min(0, max(a, b)), on every
-    sign combination, equal and zero arguments."""
+mat42 = wp.types.matrix(shape=(4, 2), dtype=float)
+
+
+@wp.kernel
+def _muscl_pair_fields(v: wp.array(dtype=wp.mat22), gv: wp.array(dtype=wp.mat22), sig: wp.array(dtype=mat42),
+                       gs: wp.array(dtype=mat42), d: wp.array(dtype=wp.vec2), mask: wp.vec4,
+                       out_v: wp.array(dtype=wp.mat22), out_s: wp.array(dtype=mat42)):
+    k = wp.tid()
+    i = 2 * k
+    out_v[k] = muscl_pair_vec2(v[k][0], gv[i], v[k][1], gv[i + 1], d[k])
+    sL, sR = muscl_pair_vec4(wp.vec4(sig[k][0, 0], sig[k][1, 0], sig[k][2, 0], sig[k][3, 0]), gs[i],
+                             wp.vec4(sig[k][0, 1], sig[k][1, 1], sig[k][2, 1], sig[k][3, 1]), gs[i + 1], d[k], mask)
+    out_s[k] = mat42(sL[0], sR[0], sL[1], sR[1], sL[2], sR[2], sL[3], sR[3])
+
+
+def minmod_eq_48(a, b):
+    """Eq. 48 as the paper prints it (numpy)."""
+    return np.maximum(0.0, np.minimum(a, b)) + np.minimum(0.0, np.maximum(a, b))
+
+
+def test_muscl_pair_is_eq_46_to_48(device):
+    """Both sides of a pair's reconstruction (one shared minmod interval) against eq. 46-48 as the paper
+    writes them, on every sign combination of slope and difference, equal and zero arguments."""
     rng = np.random.default_rng(48)
-    v = np.concatenate([rng.normal(size=200), [0.0, -0.0, 1.0, -1.0, 2.5, -2.5]]).astype(np.float32)
-    a, b = (x.ravel() for x in np.meshgrid(v, v))
-    out = wp.zeros(a.size, dtype=float, device=device)
-    wp.launch(_minmod, a.size, inputs=[wp.array(a, device=device), wp.array(b, device=device), out], device=device)
-    ref = np.maximum(0.0, np.minimum(a, b)) + np.minimum(0.0, np.maximum(a, b))
-    np.testing.assert_array_equal(out.numpy(), ref)
+    v = np.concatenate([rng.normal(size=60), [0.0, -0.0, 1.0, -1.0, 2.5, -2.5]]).astype(np.float32)
+    phi_j, s_i, s_j = (x.ravel() for x in np.meshgrid(v, v, v[::3]))
+    phi_i = rng.normal(size=phi_j.size).astype(np.float32) * (rng.uniform(size=phi_j.size) < 0.8)
+    phi = np.stack([phi_i, phi_j], 1)
+    out = wp.zeros(phi_i.size, dtype=wp.vec2, device=device)
+    wp.launch(_muscl_pairs, phi_i.size, inputs=[wp.array(phi, dtype=wp.vec2, device=device),
+              wp.array(np.stack([s_i, s_j], 1), dtype=wp.vec2, device=device), out], device=device)
+    # the slopes are grad . d; side j's is taken towards -d (eq. 47 from j's side)
+    ref_L = phi_i + minmod_eq_48(s_i, phi_j - phi_i)
+    ref_R = phi_j + minmod_eq_48(-s_j, phi_i - phi_j)
+    got = out.numpy()
+    np.testing.assert_array_equal(got[:, 0], ref_L)
+    np.testing.assert_array_equal(got[:, 1], ref_R)
+
+
+@pytest.mark.parametrize("mask", [(1.0, 1.0, 1.0, 1.0), (1.0, 1.0, 0.0, 1.0)])
+def test_muscl_pair_fields_are_eq_46_to_48(device, mask):
+    """The vector (velocity) and stress-vector forms, slopes from gradient matrices along d, against eq.
+    46-48 per component; a zero in the stress mask (test2's sigma_xy) keeps that component first order."""
+    rng = np.random.default_rng(46)
+    n = 500
+    v = rng.normal(size=(n, 2, 2)).astype(np.float32)  # [pair, side, component]; sigma: [pair, component, side]
+    gv = rng.normal(size=(2 * n, 2, 2)).astype(np.float32)
+    sig = rng.normal(size=(n, 4, 2)).astype(np.float32)
+    gs = rng.normal(size=(2 * n, 4, 2)).astype(np.float32)
+    d = rng.normal(size=(n, 2)).astype(np.float32)
+    out_v = wp.zeros(n, dtype=wp.mat22, device=device)
+    out_s = wp.zeros(n, dtype=mat42, device=device)
+    wp.launch(_muscl_pair_fields, n, inputs=[wp.array(v, dtype=wp.mat22, device=device),
+              wp.array(gv, dtype=wp.mat22, device=device), wp.array(sig, dtype=mat42, device=device),
+              wp.array(gs, dtype=mat42, device=device), wp.array(d, dtype=wp.vec2, device=device), wp.vec4(*mask),
+              out_v, out_s], device=device)
+    got_v = out_v.numpy().transpose(0, 2, 1)  # rows phi_L, phi_R -> [pair, component, side]
+    for phi, grad, got, m in ((v.transpose(0, 2, 1), gv, got_v, np.ones(2)), (sig, gs, out_s.numpy(), np.array(mask))):
+        s_i = np.einsum("kab,kb->ka", grad[0::2], d)
+        s_j = np.einsum("kab,kb->ka", grad[1::2], d)
+        ref_L = phi[..., 0] + m * minmod_eq_48(s_i, phi[..., 1] - phi[..., 0])
+        ref_R = phi[..., 1] + m * minmod_eq_48(-s_j, phi[..., 0] - phi[..., 1])
+        # the kernels' slopes are grad . d in float32 with fused multiply-adds: round-off
+        np.testing.assert_allclose(got[..., 0], ref_L, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(got[..., 1], ref_R, rtol=1e-6, atol=1e-6)
 
 
 @pytest.mark.parametrize("scheme,muscl,gradient,momentum", ALL)

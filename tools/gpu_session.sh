@@ -17,6 +17,9 @@
 #   tools/gpu_session.sh item18    under 5 minutes: PERFORMANCE item 18 on a GPU: the step of bench_head/ (git archive
 #                                  020a5ae, the commit before it, git-excluded, carried) against now at H/dx 20 (8
 #                                  lanes) and 1 M (one lane), fresh and step_start; then the CUDA pair-loop tests
+#   tools/gpu_session.sh item19    under 9 minutes: PERFORMANCE items 18 and 19 on a GPU: now, bench_now/ (git archive
+#                                  74174d6, item 18) and bench_head/ (020a5ae, before it), then now again, at H/dx 20
+#                                  (8 lanes) and 1 M (one lane), fresh and step_start; then the CUDA pair-loop tests
 #   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40, 4 to 16 with
 #                                  register caps 168 and 128; at 1 M exact and fast math, caps none, 168, 128;
 #                                  with bench_head/ (an earlier checkout, git-excluded) its rows first
@@ -102,6 +105,18 @@ item18)
   WARPSPH_TEST_DEVICES=cuda:0 timeout 110 python3 -m pytest -q --tb=short \
     -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused)" tests/test_neighbours.py \
     tests/test_midpoint_gradients.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
+item19)
+  A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1 --midpoint-gradients fresh step_start"
+  timeout 100 $B $A --budget-s 80 --json "$OUT/bench_item19.json" 2>&1 | tee "$OUT/bench_item19.txt"
+  for t in bench_now bench_head; do  # item 18 (bench_now: git archive 74174d6) and before it (bench_head: 020a5ae)
+    [ -d $t ] && (cd $t && PYTHONPATH=/tmp/site:$PWD timeout 100 $B $A --budget-s 80 --json "$OUT/bench_item19_$t.json" \
+      2>&1 | tee "$OUT/bench_item19_$t.txt")
+  done
+  timeout 100 $B $A --budget-s 80 --json "$OUT/bench_item19_again.json" 2>&1 | tee "$OUT/bench_item19_again.txt"
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 110 python3 -m pytest -q --tb=short \
+    -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused or muscl or ghost)" \
+    tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_ghosts.py 2>&1 \
+    | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
 lanes)
   if [ -d bench_head ]; then  # the step before this phase's changes (git archive <rev>, git-excluded), same machine
     (cd bench_head && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \

@@ -134,7 +134,10 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
             # negative-index wrap from every array read at j (docs/PERFORMANCE.md item 18)
             x_ji = rec[j].x - xi
             r = wp.length(x_ji)
-            if r < radius and mass[j] > 0.0:
+            # within 2h; every listed point has mass (unused ghost slots are never listed: `neighbours.py`,
+            # `Model`). Testing r^2, as the renormalisation pass does, would spare the skin's points a square
+            # root but costs delta's pass a register (57: 32 warps per multiprocessor instead of 36)
+            if r < radius:
                 other = wp.static(read)(j, rec, material, materials, L, K, grad_rho, grad_p, slopes, grad_sigma)
                 Vj = mass[j] / other.rho
                 gW = -F(r, h) * x_ji

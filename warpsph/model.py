@@ -144,6 +144,12 @@ class Model:
         self.walls = list(walls)
         self.body_force = tuple(float(f) for f in body_force)
 
+        m = np.asarray(mass, np.float64)
+        if m.shape != (self.n_real,) or not np.all(m > 0.0) or not np.all(np.isfinite(m)):
+            raise ValueError(f"mass must hold one finite, positive value per particle ({self.n_real}); the pair "
+                             "loops take every listed neighbour as a particle (zero mass marks unused ghost slots, "
+                             "which are never listed)")
+
         pad = self.ghost_capacity
         d = self.device
         self.x0 = wp.array(np.asarray(x0, dtype=np.float32), dtype=wp.vec2, device=d)

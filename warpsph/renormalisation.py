@@ -228,6 +228,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
         rho_i = rec[i].rho
         p_i = rec[i].p
         material_i = material[i]
+        radius2 = radius * radius
         # the partial sums, packed (`partial_sums`) and added to in place component by component: a sum
         # assigned inside the loop's branch costs a select per component and neighbour (item 18)
         sums = wp.static(pack)(wp.mat22(), wp.mat22(), wp.vec2(), wp.vec2(), mat42(), mat23(), wp.mat33(), mat23(),
@@ -237,8 +238,11 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
             j = wp.max(index[k, i], 0)  # a listed index, >= 0: max tells the compiler, which drops Warp's
             # negative-index wrap from every array read at j (docs/PERFORMANCE.md item 18)
             d = rec[j].x - xi
-            r = wp.length(d)
-            if r < radius and mass[j] > 0.0 and material[j] == material_i:
+            r2 = wp.dot(d, d)
+            # within 2h (on r^2: no square root for the skin's points) and of the own body; every listed
+            # point has mass (unused ghost slots are not listed)
+            if r2 < radius2 and material[j] == material_i:
+                r = wp.sqrt(r2)
                 w = -F(r, h) * (mass[j] / rec[j].rho)
                 gW = w * d  # grad_i W_ij V_j
                 dv = rec[j].v - vi

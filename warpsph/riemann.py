@@ -80,30 +80,41 @@ def solve_stress(e: wp.vec2, vL: wp.vec2, sigL: wp.mat22, ZlL: float, ZtL: float
 
 
 @wp.func
-def minmod(a: float, b: float) -> float:
-    """Eq. 48, max(0, min(a, b)) + min(0, max(a, b)), as max(min(a, b), min(0, max(a, b))): the same
-    value (the smaller magnitude where the signs agree, else 0) in four min/max and no addition."""
-    return wp.max(wp.min(a, b), wp.min(0.0, wp.max(a, b)))
+def muscl_pair(phi_i: float, s_i: float, phi_j: float, s_j: float) -> wp.vec2:
+    """Eq. 46-48 on both sides of the pair (i, j): (phi_L, phi_R) = (phi_i + minmod(s_i, phi_j - phi_i),
+    phi_j + minmod(-s_j, phi_i - phi_j)), with the slopes s_i = grad phi_i . d and s_j = grad phi_j . d
+    for d = (x_j - x_i) / 2 (the face at the pair's midpoint).
+
+    minmod(a, b) of eq. 48, max(0, min(a, b)) + min(0, max(a, b)), is a clamped to the interval between
+    0 and b, and the two sides share that interval (b changes sign), so the pair takes 6 min/max for
+    the paper's 8 (same values; `tests/test_riemann.py`, docs/PERFORMANCE.md item 19)."""
+    b = phi_j - phi_i
+    lo = wp.min(0.0, b)
+    hi = wp.max(0.0, b)
+    return wp.vec2(phi_i + wp.min(wp.max(s_i, lo), hi), phi_j - wp.min(wp.max(s_j, lo), hi))
 
 
 @wp.func
-def muscl_scalar(phi_i: float, grad_i: wp.vec2, d: wp.vec2, phi_j: float) -> float:
-    """Eq. 46/47: phi_i + minmod(grad phi_i . (x_ij - x_i), phi_j - phi_i)."""
-    return phi_i + minmod(wp.dot(grad_i, d), phi_j - phi_i)
+def muscl_pair_vec2(phi_i: wp.vec2, grad_i: wp.mat22, phi_j: wp.vec2, grad_j: wp.mat22, d: wp.vec2) -> wp.mat22:
+    """`muscl_pair` per component of a vector field with gradients grad_i, grad_j: rows phi_L, phi_R."""
+    s_i = grad_i * d
+    s_j = grad_j * d
+    c0 = muscl_pair(phi_i[0], s_i[0], phi_j[0], s_j[0])
+    c1 = muscl_pair(phi_i[1], s_i[1], phi_j[1], s_j[1])
+    return wp.mat22(c0[0], c1[0], c0[1], c1[1])
 
 
 @wp.func
-def muscl_vec2(phi_i: wp.vec2, grad_i: wp.mat22, d: wp.vec2, phi_j: wp.vec2) -> wp.vec2:
-    s = grad_i * d
-    return wp.vec2(phi_i[0] + minmod(s[0], phi_j[0] - phi_i[0]), phi_i[1] + minmod(s[1], phi_j[1] - phi_i[1]))
-
-
-@wp.func
-def muscl_vec4(phi_i: wp.vec4, grad_i: wp.types.matrix(shape=(4, 2), dtype=float), d: wp.vec2,
-               phi_j: wp.vec4, mask: wp.vec4) -> wp.vec4:
-    """Component-wise MUSCL of (sigma_xx, sigma_yy, sigma_xy, sigma_zz); mask 0 keeps phi_i."""
-    s = grad_i * d
-    out = phi_i
+def muscl_pair_vec4(phi_i: wp.vec4, grad_i: wp.types.matrix(shape=(4, 2), dtype=float), phi_j: wp.vec4,
+                    grad_j: wp.types.matrix(shape=(4, 2), dtype=float), d: wp.vec2, mask: wp.vec4):
+    """`muscl_pair` per component of (sigma_xx, sigma_yy, sigma_xy, sigma_zz); mask 0 keeps the
+    component first order (phi_i, phi_j). Returns (phi_L, phi_R)."""
+    s_i = grad_i * d
+    s_j = grad_j * d
+    left = phi_i
+    right = phi_j
     for k in range(4):
-        out[k] = phi_i[k] + mask[k] * minmod(s[k], phi_j[k] - phi_i[k])
-    return out
+        c = muscl_pair(phi_i[k], mask[k] * s_i[k], phi_j[k], mask[k] * s_j[k])
+        left[k] = c[0]
+        right[k] = c[1]
+    return left, right

@@ -25,7 +25,7 @@ from .fields import PairFlux, PairParams, Particle, particle_reader
 from .renormalisation import own_weight
 from .momentum import (artificial_viscosity, central_stress_force, consistent_stress_force, interface_pressure_force,
                        interface_traction_force)
-from .riemann import muscl_scalar, muscl_vec2, muscl_vec4, solve_pressure, solve_stress
+from .riemann import muscl_pair, muscl_pair_vec2, muscl_pair_vec4, solve_pressure, solve_stress
 from .stress import cauchy, eos_density, sigma4
 
 MUSCL_OPTIONS = {
@@ -140,10 +140,12 @@ def _riemann_p_flux(muscl: str, consistent: bool, quadratic: bool):
         rhoL = a.rho
         rhoR = b.rho
         if wp.static(pu):
-            pL = muscl_scalar(a.p, a.grad_p, d, b.p)
-            pR = muscl_scalar(b.p, b.grad_p, -d, a.p)
-            vL = muscl_vec2(a.v, a.grad_v_slope, d, b.v)
-            vR = muscl_vec2(b.v, b.grad_v_slope, -d, a.v)
+            pp = muscl_pair(a.p, wp.dot(a.grad_p, d), b.p, wp.dot(b.grad_p, d))
+            pL = pp[0]
+            pR = pp[1]
+            vv = muscl_pair_vec2(a.v, a.grad_v_slope, b.v, b.grad_v_slope, d)
+            vL = vv[0]
+            vR = vv[1]
             rhoL = eos_density(pL, mi)
             rhoR = eos_density(pR, mj)
         star = solve_pressure(wp.dot(vL, e), pL, rhoL * mi.c0, wp.dot(vR, e), pR, rhoR * mj.c0)
@@ -186,18 +188,16 @@ def _riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool):
         rhoL = a.rho
         rhoR = b.rho
         if wp.static(test1 or test2):
-            vL = muscl_vec2(a.v, a.grad_v_slope, d, b.v)
-            vR = muscl_vec2(b.v, b.grad_v_slope, -d, a.v)
+            vv = muscl_pair_vec2(a.v, a.grad_v_slope, b.v, b.grad_v_slope, d)
+            vL = vv[0]
+            vR = vv[1]
         if wp.static(test1):
-            rhoL = muscl_scalar(a.rho, a.grad_rho, d, b.rho)
-            rhoR = muscl_scalar(b.rho, b.grad_rho, -d, a.rho)
-            s0 = sL
-            sL = muscl_vec4(sL, a.grad_sigma, d, sR, wp.static(every))
-            sR = muscl_vec4(sR, b.grad_sigma, -d, s0, wp.static(every))
+            rr = muscl_pair(a.rho, wp.dot(a.grad_rho, d), b.rho, wp.dot(b.grad_rho, d))
+            rhoL = rr[0]
+            rhoR = rr[1]
+            sL, sR = muscl_pair_vec4(sL, a.grad_sigma, sR, b.grad_sigma, d, wp.static(every))
         if wp.static(test2):
-            s0 = sL
-            sL = muscl_vec4(sL, a.grad_sigma, d, sR, wp.static(diag))
-            sR = muscl_vec4(sR, b.grad_sigma, -d, s0, wp.static(diag))
+            sL, sR = muscl_pair_vec4(sL, a.grad_sigma, sR, b.grad_sigma, d, wp.static(diag))
             rhoL = eos_density(-(sL[0] + sL[1] + sL[3]) / 3.0, mi)
             rhoR = eos_density(-(sR[0] + sR[1] + sR[3]) / 3.0, mj)
         star = solve_stress(e, vL, wp.mat22(sL[0], sL[2], sL[2], sL[1]), rhoL * mi.cl, rhoL * mi.ct,
