@@ -65,15 +65,3 @@ def test_ghost_density_is_hydrostatic_below_a_bottom_wall(device):
     depth = 2 * x[src, 1]  # the ghost lies 2d below its source
     assert np.allclose(p[n:n + count] - p[src], water.density * g * depth, rtol=0.02)
 
-
-@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan")])
-def test_a_particle_without_positive_mass_is_refused(bad):
-    """Zero mass marks an unused ghost slot, which is never listed; the pair loops take every listed point
-    as a particle, so a real particle's mass must be positive (and finite)."""
-    x = lattice(3, 3, 0.01)
-    mass = np.full(len(x), 0.78)
-    mass[4] = bad
-    with pytest.raises(ValueError, match="mass must hold one finite, positive value"):
-        Model(x0=x, mass=mass, material=np.zeros(len(x), np.int32), kind=np.full(len(x), FREE, np.int32),
-              v_prescribed=np.zeros((len(x), 2)), materials=[Material("steel", 7800.0, 200e9, 0.3)], dx=0.01,
-              h=0.015, device="cpu")

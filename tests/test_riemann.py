@@ -65,6 +65,26 @@ def test_interface_states_are_exact(device):
         assert np.allclose(os_[k, 1:], sn * e[k] + ss * t[k], rtol=1e-4, atol=1e2)
 
 
+@pytest.mark.parametrize("fluid", ["left", "right", "both"])
+def test_fluid_sides_have_no_transverse_impedance(device, fluid):
+    """A fluid side has Zt = 0: against a solid the shear traction is the fluid side's (the exact state of
+    Zt_fluid -> 0); fluid against fluid, where the jump conditions leave it open, it is the mean of the two."""
+    rng = np.random.default_rng(9)
+    e, vL, sL, zL, vR, sR, zR = _random_states(64, rng)
+    if fluid in ("left", "both"):
+        zL[:, 1] = 0.0
+    if fluid in ("right", "both"):
+        zR[:, 1] = 0.0
+    _, os_ = _run(device, e, vL, sL, zL, vR, sR, zR)
+    t = np.stack([-e[:, 1], e[:, 0]], 1)
+    for k in range(len(e)):
+        tL, tR = sL[k] @ e[k], sR[k] @ e[k]
+        un, sn = exact(vL[k] @ e[k], tL @ e[k], zL[k, 0], vR[k] @ e[k], tR @ e[k], zR[k, 0])
+        ss = {"left": tL @ t[k], "right": tR @ t[k], "both": 0.5 * (tL + tR) @ t[k]}[fluid]
+        assert np.isclose(os_[k, 0], un, rtol=1e-4, atol=1e-5)
+        assert np.allclose(os_[k, 1:], sn * e[k] + ss * t[k], rtol=1e-4, atol=1e2)
+
+
 def test_equal_states_give_the_mean_and_swap_mirrors(device):
     rng = np.random.default_rng(8)
     e, vL, sL, zL, vR, sR, zR = _random_states(32, rng)

@@ -22,7 +22,7 @@ def interface_density_rate(rho_i: float, v_i: wp.vec2, v_face: wp.vec2, gW: wp.v
 
 @wp.func
 def delta_diffusion(rho_i: float, rho_j: float, grad_rho_i: wp.vec2, grad_rho_j: wp.vec2,
-                    x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, coef: float) -> float:
-    """delta h c0 psi_ij . grad W_ij V_j with psi_ij of eq. 18; coef = delta h c0."""
-    psi = (2.0 * (rho_j - rho_i) * (1.0 / (r * r))) * x_ji - (grad_rho_i + grad_rho_j)
+                    x_ji: wp.vec2, inv_r: float, gW: wp.vec2, Vj: float, coef: float) -> float:
+    """delta h c0 psi_ij . grad W_ij V_j with psi_ij of eq. 18; coef = delta h c0; inv_r = 1 / r."""
+    psi = (2.0 * (rho_j - rho_i) * (inv_r * inv_r)) * x_ji - (grad_rho_i + grad_rho_j)
     return coef * wp.dot(psi, gW) * Vj

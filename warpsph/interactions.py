@@ -139,9 +139,10 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
             # root but costs delta's pass a register (57: 32 warps per multiprocessor instead of 36)
             if r < radius:
                 other = wp.static(read)(j, rec, material, materials, L, K, grad_rho, grad_p, slopes, grad_sigma)
-                Vj = mass[j] / other.rho
+                q = 1.0 / (r * other.rho)  # one reciprocal serves 1 / r and V_j = m_j / rho_j (item 20)
+                Vj = mass[j] * r * q
                 gW = -F(r, h) * x_ji
-                fl = wp.static(flux)(own, other, x_ji, r, gW, Vj, prm)
+                fl = wp.static(flux)(own, other, x_ji, r, other.rho * q, gW, Vj, prm)
                 face = wp.mat22()  # eq. 45's face term, plus the own grad U (eq. 30) under own_gradient
                 div = float(0.0)  # the own div U, apart, where the consistent continuity needs it
                 if wp.static(tensor):

@@ -30,6 +30,7 @@ class MaterialProps:
 
     rho0: float  #: reference density [kg/m^3]
     c0: float  #: equation-of-state sound speed, p = c0^2 (rho - rho0) [m/s]
+    inv_c0_sq: float  #: 1 / c0^2 [s^2/m^2], so that a pair loop's inverse EOS takes no division
     bulk: float  #: bulk modulus K = lambda + 2G/3 [Pa]
     shear: float  #: shear modulus G [Pa]
     cl: float  #: longitudinal wave speed sqrt((lambda + 2G)/rho0) [m/s]
@@ -47,6 +48,19 @@ class Material:
     poisson_ratio: float = 0.0
     sound_speed: float = 0.0  # fluids only
     fluid: bool = False
+
+    def __post_init__(self):
+        problems = []
+        if not self.density > 0.0:
+            problems.append(f"density must be positive, got {self.density}")
+        if self.fluid and not self.sound_speed > 0.0:
+            problems.append(f"a fluid needs a positive sound_speed, got {self.sound_speed}")
+        if not self.fluid and not self.youngs_modulus > 0.0:
+            problems.append(f"a solid needs a positive youngs_modulus, got {self.youngs_modulus}")
+        if not self.fluid and not -1.0 < self.poisson_ratio < 0.5:
+            problems.append(f"a solid's poisson_ratio must be in (-1, 0.5), got {self.poisson_ratio}")
+        if problems:
+            raise ValueError(f"material {self.name!r}: " + "; ".join(problems))
 
     @property
     def lame(self) -> tuple[float, float]:
@@ -89,6 +103,7 @@ class Material:
     def props(self) -> MaterialProps:
         m = MaterialProps()
         m.rho0, m.c0, m.bulk, m.shear = self.density, self.c0, self.bulk, self.shear
+        m.inv_c0_sq = 1.0 / (self.c0 * self.c0)
         m.cl, m.ct, m.fluid = self.cl, self.ct, int(self.fluid)
         return m
 

@@ -2,7 +2,8 @@
 
 Divisions by the particle's own rho_i (and by r^2) are written as products with 1 / rho_i (1 / r^2):
 rho_i is the same for every neighbour, so the compiler computes its reciprocal once, outside the
-pair loop, and one reciprocal of r^2 serves the terms that share it (docs/PERFORMANCE.md item 18)."""
+pair loop (docs/PERFORMANCE.md item 18); 1 / r comes from the pair loop, whose one reciprocal per
+pair serves it and V_j = m_j / rho_j (item 20)."""
 
 from __future__ import annotations
 
@@ -29,10 +30,10 @@ def consistent_stress_force(sig_i: wp.mat22, g_ij: wp.vec2, sig_j: wp.mat22, g_j
 
 
 @wp.func
-def artificial_viscosity(v_i: wp.vec2, v_j: wp.vec2, x_ji: wp.vec2, r: float, gW: wp.vec2,
+def artificial_viscosity(v_i: wp.vec2, v_j: wp.vec2, x_ji: wp.vec2, inv_r: float, gW: wp.vec2,
                          Vj: float, rho_i: float, coef: float) -> wp.vec2:
-    """alpha h c0 rho0 / rho_i pi_ij grad W_ij V_j, eq. 17 and 21; coef = alpha h c0 rho0."""
-    pi_ij = wp.dot(v_j - v_i, x_ji) * (1.0 / (r * r))
+    """alpha h c0 rho0 / rho_i pi_ij grad W_ij V_j, eq. 17 and 21; coef = alpha h c0 rho0; inv_r = 1 / r."""
+    pi_ij = wp.dot(v_j - v_i, x_ji) * (inv_r * inv_r)
     return (coef * pi_ij * Vj * (1.0 / rho_i)) * gW
 
 

@@ -34,22 +34,9 @@ import warp as wp
 
 
 @wp.func
-def interface_velocity(uL: float, sL: float, ZL: float, uR: float, sR: float, ZR: float) -> float:
-    return (ZL * uL + ZR * uR + sR - sL) / (ZL + ZR)
-
-
-@wp.func
-def interface_traction(uL: float, sL: float, ZL: float, uR: float, sR: float, ZR: float) -> float:
-    Zs = ZL + ZR
-    if Zs <= 0.0:
-        return 0.5 * (sL + sR)
-    return (ZR * sL + ZL * sR + ZL * ZR * (uR - uL)) / Zs
-
-
-@wp.func
 def interface_state(uL: float, sL: float, ZL: float, uR: float, sR: float, ZR: float) -> wp.vec2:
-    """(u*, s*) of `interface_velocity` and `interface_traction` for ZL + ZR > 0, through one
-    reciprocal of ZL + ZR (the pair loops' normal solves)."""
+    """(u*, s*) of the module docstring for ZL + ZR > 0, through one reciprocal of ZL + ZR (Riemann-p's
+    solve)."""
     inv = 1.0 / (ZL + ZR)
     return wp.vec2((ZL * uL + ZR * uR + sR - sL) * inv, (ZR * sL + ZL * sR + ZL * ZR * (uR - uL)) * inv)
 
@@ -73,10 +60,25 @@ def solve_stress(e: wp.vec2, vL: wp.vec2, sigL: wp.mat22, ZlL: float, ZtL: float
     t = wp.vec2(-e[1], e[0])
     tL = sigL * e
     tR = sigR * e
-    normal = interface_state(wp.dot(vL, e), wp.dot(tL, e), ZlL, wp.dot(vR, e), wp.dot(tR, e), ZlR)
-    sS = interface_traction(wp.dot(vL, t), wp.dot(tL, t), ZtL, wp.dot(vR, t), wp.dot(tR, t), ZtR)
-    tr = normal[1] * e + sS * t
-    return wp.vec3(normal[0], tr[0], tr[1])
+    # u*, s* and the shear traction: the module docstring's formulas, one reciprocal 1 / (Zl Zt) serving both
+    # impedance sums (docs/PERFORMANCE.md item 20); where Zt = 0 (fluid against fluid) the shear traction is
+    # the mean and 1 takes Zt's place in the product
+    Zl = ZlL + ZlR
+    Zt = ZtL + ZtR
+    solid = Zt > 0.0
+    Zt_ = wp.where(solid, Zt, 1.0)
+    inv = 1.0 / (Zl * Zt_)
+    uL = wp.dot(vL, e)
+    uR = wp.dot(vR, e)
+    sL = wp.dot(tL, e)
+    sR = wp.dot(tR, e)
+    u_star = (ZlL * uL + ZlR * uR + sR - sL) * (Zt_ * inv)
+    s_star = (ZlR * sL + ZlL * sR + ZlL * ZlR * (uR - uL)) * (Zt_ * inv)
+    qL = wp.dot(tL, t)
+    qR = wp.dot(tR, t)
+    sS = wp.where(solid, (ZtR * qL + ZtL * qR + ZtL * ZtR * (wp.dot(vR, t) - wp.dot(vL, t))) * (Zl * inv), 0.5 * (qL + qR))
+    tr = s_star * e + sS * t
+    return wp.vec3(u_star, tr[0], tr[1])
 
 
 @wp.func

@@ -1,8 +1,8 @@
 """The interchangeable pair interactions: one ``@wp.func`` flux per scheme x MUSCL option.
 
-Every flux has the signature ``(a: Particle, b: Particle, x_ji, r, gW, Vj, prm: PairParams) ->
-PairFlux`` for particle a = i and its neighbour b = j, with ``gW = grad_i W_ij`` and
-``x_ji = x_j - x_i``; the scheme's ``read`` (`fields.particle_reader`) loads exactly the fields
+Every flux has the signature ``(a: Particle, b: Particle, x_ji, r, inv_r, gW, Vj, prm: PairParams) ->
+PairFlux`` for particle a = i and its neighbour b = j, with ``gW = grad_i W_ij``,
+``x_ji = x_j - x_i`` and ``inv_r = 1 / r``; the scheme's ``read`` (`fields.particle_reader`) loads exactly the fields
 its flux uses, once for i before the pair loop and once per neighbour within 2h. The pair loop
 (`interactions.py`) is written once and calls the selected flux through ``wp.static``, so
 the choice is made when the kernel is built, never per pair at run time.
@@ -102,7 +102,8 @@ def _central_flux(diffusive: bool, consistent: bool, quadratic: bool):
     pair_weights = _pair_weights(quadratic)
 
     @wp.func
-    def flux(a: Particle, b: Particle, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, prm: PairParams) -> PairFlux:
+    def flux(a: Particle, b: Particle, x_ji: wp.vec2, r: float, inv_r: float, gW: wp.vec2, Vj: float,
+             prm: PairParams) -> PairFlux:
         sig_i = cauchy(a.p, a.S)
         sig_j = cauchy(b.p, b.S)
         out = PairFlux()
@@ -114,9 +115,9 @@ def _central_flux(diffusive: bool, consistent: bool, quadratic: bool):
             out.acc = central_stress_force(sig_i, sig_j, a.rho, gW, Vj)
         if wp.static(diffusive):
             m = a.props
-            out.drho += delta_diffusion(a.rho, b.rho, a.grad_rho, b.grad_rho, x_ji, r, gW, Vj,
+            out.drho += delta_diffusion(a.rho, b.rho, a.grad_rho, b.grad_rho, x_ji, inv_r, gW, Vj,
                                         prm.delta * prm.h * m.c0)
-            out.acc += artificial_viscosity(a.v, b.v, x_ji, r, gW, Vj, a.rho, prm.alpha * prm.h * m.c0 * m.rho0)
+            out.acc += artificial_viscosity(a.v, b.v, x_ji, inv_r, gW, Vj, a.rho, prm.alpha * prm.h * m.c0 * m.rho0)
         return out
 
     return flux
@@ -128,10 +129,11 @@ def _riemann_p_flux(muscl: str, consistent: bool, quadratic: bool):
     pu = muscl == "pu"
 
     @wp.func
-    def flux(a: Particle, b: Particle, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, prm: PairParams) -> PairFlux:
+    def flux(a: Particle, b: Particle, x_ji: wp.vec2, r: float, inv_r: float, gW: wp.vec2, Vj: float,
+             prm: PairParams) -> PairFlux:
         mi = a.props
         mj = b.props
-        e = x_ji * (1.0 / r)
+        e = x_ji * inv_r
         d = 0.5 * x_ji
         pL = a.p
         pR = b.p
@@ -176,10 +178,11 @@ def _riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool):
     every = wp.vec4(1.0, 1.0, 1.0, 1.0)
 
     @wp.func
-    def flux(a: Particle, b: Particle, x_ji: wp.vec2, r: float, gW: wp.vec2, Vj: float, prm: PairParams) -> PairFlux:
+    def flux(a: Particle, b: Particle, x_ji: wp.vec2, r: float, inv_r: float, gW: wp.vec2, Vj: float,
+             prm: PairParams) -> PairFlux:
         mi = a.props
         mj = b.props
-        e = x_ji * (1.0 / r)
+        e = x_ji * inv_r
         d = 0.5 * x_ji
         sL = sigma4(a.p, a.S)
         sR = sigma4(b.p, b.S)
@@ -198,8 +201,8 @@ def _riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool):
             sL, sR = muscl_pair_vec4(sL, a.grad_sigma, sR, b.grad_sigma, d, wp.static(every))
         if wp.static(test2):
             sL, sR = muscl_pair_vec4(sL, a.grad_sigma, sR, b.grad_sigma, d, wp.static(diag))
-            rhoL = eos_density(-(sL[0] + sL[1] + sL[3]) / 3.0, mi)
-            rhoR = eos_density(-(sR[0] + sR[1] + sR[3]) / 3.0, mj)
+            rhoL = eos_density((sL[0] + sL[1] + sL[3]) * (-1.0 / 3.0), mi)  # a product: x / 3 is a division
+            rhoR = eos_density((sR[0] + sR[1] + sR[3]) * (-1.0 / 3.0), mj)
         star = solve_stress(e, vL, wp.mat22(sL[0], sL[2], sL[2], sL[1]), rhoL * mi.cl, rhoL * mi.ct,
                             vR, wp.mat22(sR[0], sR[2], sR[2], sR[1]), rhoR * mj.cl, rhoR * mj.ct)
         vbar = 0.5 * (a.v + b.v)

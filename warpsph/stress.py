@@ -32,8 +32,8 @@ def eos_pressure(rho: float, m: MaterialProps) -> float:
 
 @wp.func
 def eos_density(p: float, m: MaterialProps) -> float:
-    """Inverse of eq. 13."""
-    return m.rho0 + p / (m.c0 * m.c0)
+    """Inverse of eq. 13 (1 / c0^2 from the material: no division per pair)."""
+    return m.rho0 + p * m.inv_c0_sq
 
 
 @wp.func
