@@ -117,3 +117,20 @@ def test_first_order_riemann_beams_are_stable(tmp_path, device, scheme):
         tip = f["probes"]["tip_deflection"][()]
     assert np.all(np.isfinite(ke)) and ke.max() <= 1.001 * ke[0]
     assert tip[5] < 0  # xi < 0: the beam moves down first
+
+
+def test_fast_math_key_keeps_the_beam(tmp_path, device):
+    """``solver.fast_math`` (CUDA's approximate division and square root in the pair loops; the CPU ignores
+    it) end to end: a short beam run's tip deflection and root moment equal the exact build's to round-off."""
+    short = {"time.end": 4e-4, "solver.scheme": "riemann_sigma", "solver.muscl": "test1"}
+    _, exact_res, exact = _run(tmp_path, device, **short)
+    fast_dir = tmp_path / "fast"
+    fast_dir.mkdir()
+    _, fast_res, fast = _run(fast_dir, device, **short, **{"solver.fast_math": True})
+    assert exact_res.status == fast_res.status == "ok"
+    with h5py.File(exact) as a, h5py.File(fast) as b:
+        assert bool(b.attrs["build.fast_math"]) and not bool(a.attrs["build.fast_math"])  # the key reached the Solver
+        for key in ("tip_deflection", "root_moment"):
+            x, y = a["probes"][key][:], b["probes"][key][:]
+            assert np.abs(x).max() > 0
+            np.testing.assert_allclose(y, x, rtol=0, atol=1e-3 * np.abs(x).max())

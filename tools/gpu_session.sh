@@ -17,9 +17,10 @@
 #   tools/gpu_session.sh item18    under 5 minutes: PERFORMANCE item 18 on a GPU: the step of bench_head/ (git archive
 #                                  020a5ae, the commit before it, git-excluded, carried) against now at H/dx 20 (8
 #                                  lanes) and 1 M (one lane), fresh and step_start; then the CUDA pair-loop tests
-#   tools/gpu_session.sh item19    under 9 minutes: PERFORMANCE items 18 and 19 on a GPU: now, bench_now/ (git archive
-#                                  74174d6, item 18) and bench_head/ (020a5ae, before it), then now again, at H/dx 20
-#                                  (8 lanes) and 1 M (one lane), fresh and step_start; then the CUDA pair-loop tests
+#   tools/gpu_session.sh item19    under 9 minutes: PERFORMANCE items 18 to 20 on a GPU: now, bench_now/ (git archive
+#                                  74174d6, item 18) and bench_head/ (020a5ae, before it) at H/dx 20 (8 lanes) and 1 M
+#                                  (one lane), fresh and step_start; now again at 1 M, exact and fast math; then the
+#                                  CUDA pair-loop tests
 #   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40, 4 to 16 with
 #                                  register caps 168 and 128; at 1 M exact and fast math, caps none, 168, 128;
 #                                  with bench_head/ (an earlier checkout, git-excluded) its rows first
@@ -34,6 +35,8 @@
 #   tools/gpu_session.sh bench     issue-7 benchmark: the skin list with lanes 1 and 32, every variant at 1 M
 #                                  and 4 M, rebuild-every-evaluation and random-order rows; with bench_old/
 #                                  (a copy of an older checkout) the same rows for it
+#   tools/gpu_session.sh fastacc   under 9 minutes: beam accuracy rows (ghost clamp, H/dx $RES, default 20) with exact
+#                                  and fast math (solver.fast_math), delta, riemann_sigma+test1 and riemann_p+pu
 #   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
 #                                  (default 40; resumable table)
 set -u
@@ -112,7 +115,8 @@ item19)
     [ -d $t ] && (cd $t && PYTHONPATH=/tmp/site:$PWD timeout 100 $B $A --budget-s 80 --json "$OUT/bench_item19_$t.json" \
       2>&1 | tee "$OUT/bench_item19_$t.txt")
   done
-  timeout 100 $B $A --budget-s 80 --json "$OUT/bench_item19_again.json" 2>&1 | tee "$OUT/bench_item19_again.txt"
+  timeout 100 $B --beam --sizes 1000000 --schemes delta riemann_sigma+test1 --midpoint-gradients fresh step_start \
+    --math exact fast --budget-s 80 --json "$OUT/bench_item19_again.json" 2>&1 | tee "$OUT/bench_item19_again.txt"
   WARPSPH_TEST_DEVICES=cuda:0 timeout 110 python3 -m pytest -q --tb=short \
     -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused or muscl or ghost)" \
     tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_ghosts.py 2>&1 \
@@ -172,6 +176,12 @@ bench)
     (cd bench_old && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 10000 1000000 --schemes delta riemann_sigma+test1 \
       --budget-s 60 --json "$OUT/bench_old.json" 2>&1 | tee "$OUT/bench_old.txt")
   fi ;;
+fastacc)
+  for m in exact fast; do  # the accuracy rows with CUDA's approximate division and square root beside exact
+    timeout 280 python3 tools/beam_accuracy.py --device cuda:0 --clamp ghosts --resolutions ${RES:-20} --math $m \
+      --variants ${VARIANTS:-delta riemann_sigma+test1 riemann_p+pu} --table "$OUT/beam_accuracy_math.jsonl" \
+      --runs /tmp/accuracy_runs 2>&1 | tee -a "$OUT/beam_accuracy_math.txt"
+  done ;;
 accuracy)
   python3 tools/beam_accuracy.py --device cuda:0 --clamp ghosts --resolutions ${RES:-40} \
     --variants ${VARIANTS:-riemann_p+pu:quadratic,consistent riemann_sigma+test1:quadratic,consistent delta:quadratic,consistent} \

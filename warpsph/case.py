@@ -94,6 +94,8 @@ COMMON = {
         "midpoint_gradients": Key(str, "fresh", lambda v: v in MIDPOINT_GRADIENTS, "one of " + ", ".join(MIDPOINT_GRADIENTS),
                                   "fresh (the renormalisation pass at both evaluations of a step) | step_start (the "
                                   "midpoint reuses the step start's; one pair loop fewer a step, docs/PERFORMANCE.md)"),
+        "fast_math": Key(bool, False, doc="CUDA's approximate division and square root in the two pair loops "
+                         "(--use_fast_math; ignored on the CPU; docs/PERFORMANCE.md items 13 and 20)"),
         "particle_order": Key(str, "scene", lambda v: v in ("scene", "morton"), "scene or morton",
                               "storage order: scene (the builder's lattice order) | morton (Z-order of the initial "
                               "positions; docs/PERFORMANCE.md); outputs are in the scene's order either way"),

@@ -42,7 +42,8 @@ from . import checkpoint as ckpt
 class Writer:
     """Writes one run file; :meth:`reopen` continues an existing one from its checkpoint."""
 
-    def __init__(self, path, case, model, scheme_label: str, device: str, info: dict, time_origin: float = 0.0):
+    def __init__(self, path, case, model, scheme_label: str, device: str, info: dict, time_origin: float = 0.0,
+                 build: dict | None = None):
         self.f = h5py.File(path, "w")
         self.model = model
         self.n_snap = 0
@@ -62,6 +63,8 @@ class Writer:
         a["status"] = "running"
         for k, v in info.items():
             a[f"info.{k}"] = v
+        for k, v in (build or {}).items():  # how the solver built its pair loops (lanes, fast_math)
+            a[f"build.{k}"] = v
         self.f.create_group("probes").attrs["time_origin"] = float(time_origin)
         self.f.create_group("snapshots")
         self.f["storage_order"] = model.ids.astype(np.int32)

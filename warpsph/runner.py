@@ -115,7 +115,7 @@ def _build(case: Case, dev, use_graph) -> _Sim:
     scene = build_scene(case, dev)
     model = scene.model
     solver = Solver(model, scheme, alpha=s["alpha"], delta=s["delta"], cfl=s["cfl"], bounds=scene.bounds,
-                    use_graph=use_graph, midpoint_gradients=s["midpoint_gradients"])
+                    use_graph=use_graph, midpoint_gradients=s["midpoint_gradients"], fast_math=s["fast_math"])
     a = model.state(v=scene.velocity)
     b = State(model.n_total, dev)
     b.assign(a)
@@ -154,10 +154,12 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
     t0 = -sim.time_origin
     progress = ckpt.Progress(time=t0, dt_cfl=dt_cfl, next_snapshot=snap_every,
                              next_checkpoint=t_cfg["checkpoint_interval"] or snap_every)
-    writer = Writer(out, case, sim.model, sim.scheme.label, str(dev), sim.info, sim.time_origin)
+    writer = Writer(out, case, sim.model, sim.scheme.label, str(dev), sim.info, sim.time_origin,
+                    {"lanes": sim.solver.lanes, "fast_math": sim.solver.build.fast_math})
     log(f"{case['case.name']}: {sim.scheme.label}, {sim.model.n_real} particles "
         f"({sim.model.ghost_capacity} ghost slots), h = {sim.model.h:.4g} m, dt(CFL) = {dt_cfl:.3e} s, device {dev}"
-        + (f", {sim.solver.lanes} threads per particle" if sim.solver.lanes > 1 else ""))
+        + (f", {sim.solver.lanes} threads per particle" if sim.solver.lanes > 1 else "")
+        + (", fast math in the pair loops" if sim.solver.build.fast_math and dev.is_cuda else ""))
     sim.probes.sample(sim.a, t0)
     sim.guard.scan(sim.a, 0, t0)
     problem = sim.guard.check()
