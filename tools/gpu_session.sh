@@ -17,8 +17,8 @@
 #   tools/gpu_session.sh item18    under 5 minutes: PERFORMANCE item 18 on a GPU: the step of bench_head/ (git archive
 #                                  020a5ae, the commit before it, git-excluded, carried) against now at H/dx 20 (8
 #                                  lanes) and 1 M (one lane), fresh and step_start; then the CUDA pair-loop tests
-#   tools/gpu_session.sh item19    under 9 minutes: PERFORMANCE items 18 to 20 on a GPU: now, bench_now/ (git archive
-#                                  74174d6, item 18) and bench_head/ (020a5ae, before it) at H/dx 20 (8 lanes) and 1 M
+#   tools/gpu_session.sh item19    under 9 minutes: PERFORMANCE items 18 to 21 on a GPU: now, bench_now/ (git archive of
+#                                  the commit in bench_now/REV) and bench_head/ (020a5ae, before item 18) at H/dx 20 (8 lanes) and 1 M
 #                                  (one lane), fresh and step_start; now again at 1 M, exact and fast math; then the
 #                                  CUDA pair-loop tests
 #   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40, 4 to 16 with
@@ -111,7 +111,7 @@ item18)
 item19)
   A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1 --midpoint-gradients fresh step_start"
   timeout 100 $B $A --budget-s 80 --json "$OUT/bench_item19.json" 2>&1 | tee "$OUT/bench_item19.txt"
-  for t in bench_now bench_head; do  # item 18 (bench_now: git archive 74174d6) and before it (bench_head: 020a5ae)
+  for t in bench_now bench_head; do  # an earlier commit (bench_now/REV) and the one before item 18 (bench_head: 020a5ae)
     [ -d $t ] && (cd $t && PYTHONPATH=/tmp/site:$PWD timeout 100 $B $A --budget-s 80 --json "$OUT/bench_item19_$t.json" \
       2>&1 | tee "$OUT/bench_item19_$t.txt")
   done
