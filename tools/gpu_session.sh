@@ -35,6 +35,9 @@
 #   tools/gpu_session.sh bench     issue-7 benchmark: the skin list with lanes 1 and 32, every variant at 1 M
 #                                  and 4 M, rebuild-every-evaluation and random-order rows; with bench_old/
 #                                  (a copy of an older checkout) the same rows for it
+#   tools/gpu_session.sh one       under 10 minutes, for a single call: item19short, then fastacc at H/dx 20 for delta
+#                                  and riemann_sigma+test1
+#   tools/gpu_session.sh item19short  under 5 minutes: item19 without bench_now/ and the fast-math rows
 #   tools/gpu_session.sh fastacc   under 9 minutes: beam accuracy rows (ghost clamp, H/dx $RES, default 20) with exact
 #                                  and fast math (solver.fast_math), delta, riemann_sigma+test1 and riemann_p+pu
 #   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
@@ -176,6 +179,22 @@ bench)
     (cd bench_old && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 10000 1000000 --schemes delta riemann_sigma+test1 \
       --budget-s 60 --json "$OUT/bench_old.json" 2>&1 | tee "$OUT/bench_old.txt")
   fi ;;
+one)
+  bash "$0" item19short
+  for m in exact fast; do
+    timeout 140 python3 tools/beam_accuracy.py --device cuda:0 --clamp ghosts --resolutions 20 --math $m \
+      --variants delta riemann_sigma+test1 --table "$OUT/beam_accuracy_math.jsonl" --runs /tmp/accuracy_runs 2>&1 \
+      | tee -a "$OUT/beam_accuracy_math.txt"
+  done ;;
+item19short)
+  A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1 --midpoint-gradients fresh step_start"
+  timeout 80 $B $A --budget-s 60 --json "$OUT/bench_item19.json" 2>&1 | tee "$OUT/bench_item19.txt"
+  [ -d bench_head ] && (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 80 $B $A --budget-s 60 \
+    --json "$OUT/bench_item19_bench_head.json" 2>&1 | tee "$OUT/bench_item19_bench_head.txt")
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 100 python3 -m pytest -q --tb=short \
+    -k "cuda and (cooperative or step_start or graph or fused or muscl or fluid)" \
+    tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py 2>&1 \
+    | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
 fastacc)
   for m in exact fast; do  # the accuracy rows with CUDA's approximate division and square root beside exact
     timeout 280 python3 tools/beam_accuracy.py --device cuda:0 --clamp ghosts --resolutions ${RES:-20} --math $m \
