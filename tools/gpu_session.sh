@@ -37,6 +37,7 @@
 #                                  (a copy of an older checkout) the same rows for it
 #   tools/gpu_session.sh one       under 10 minutes, for a single call: item19short, then fastacc at H/dx 20 for delta
 #                                  and riemann_sigma+test1
+#   tools/gpu_session.sh item19min    under 2.5 minutes: item19short's rows at a shorter budget, no tests
 #   tools/gpu_session.sh item19short  under 5 minutes: item19 without bench_now/ and the fast-math rows
 #   tools/gpu_session.sh fastacc   under 9 minutes: beam accuracy rows (ghost clamp, H/dx $RES, default 20) with exact
 #                                  and fast math (solver.fast_math), delta, riemann_sigma+test1 and riemann_p+pu
@@ -186,6 +187,11 @@ one)
       --variants delta riemann_sigma+test1 --table "$OUT/beam_accuracy_math.jsonl" --runs /tmp/accuracy_runs 2>&1 \
       | tee -a "$OUT/beam_accuracy_math.txt"
   done ;;
+item19min)
+  A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1 --midpoint-gradients fresh step_start"
+  timeout 60 $B $A --budget-s 40 --json "$OUT/bench_item19.json" 2>&1 | tee "$OUT/bench_item19.txt"
+  [ -d bench_head ] && (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 60 $B $A --budget-s 40 \
+    --json "$OUT/bench_item19_bench_head.json" 2>&1 | tee "$OUT/bench_item19_bench_head.txt") ;;
 item19short)
   A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1 --midpoint-gradients fresh step_start"
   timeout 80 $B $A --budget-s 60 --json "$OUT/bench_item19.json" 2>&1 | tee "$OUT/bench_item19.txt"
