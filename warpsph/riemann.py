@@ -76,7 +76,8 @@ def solve_stress(e: wp.vec2, vL: wp.vec2, sigL: wp.mat22, ZlL: float, ZtL: float
     s_star = (ZlR * sL + ZlL * sR + ZlL * ZlR * (uR - uL)) * (Zt_ * inv)
     qL = wp.dot(tL, t)
     qR = wp.dot(tR, t)
-    sS = wp.where(solid, (ZtR * qL + ZtL * qR + ZtL * ZtR * (wp.dot(vR, t) - wp.dot(vL, t))) * (Zl * inv), 0.5 * (qL + qR))
+    s_shear = (ZtR * qL + ZtL * qR + ZtL * ZtR * (wp.dot(vR, t) - wp.dot(vL, t))) * (Zl * inv)
+    sS = wp.where(solid, s_shear, 0.5 * (qL + qR))
     tr = s_star * e + sS * t
     return wp.vec3(u_star, tr[0], tr[1])
 
