@@ -128,7 +128,7 @@ def guarded_inverse(M: wp.mat22, floor: float) -> wp.mat22:
 
 @functools.cache
 def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool):
-    """``(pack, unpack, size)``: the renormalisation pass's partial sums (M, grad U and the selected
+    """``(pack, unpack, zeros, size)``: the renormalisation pass's partial sums (M, grad U and the selected
     raw gradient sums; the quadratic fit's B, Q and second-order sums) as one float vector of
     ``size`` entries, reduced over a particle's lanes in one `lane_sum`. Sums the build leaves out
     take no room; unpack returns them as zeros."""
@@ -146,6 +146,11 @@ def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool
     put23, get23 = flat((2, 3))
     put33, get33 = flat((3, 3))
     put43, get43 = flat((4, 3))
+
+    @wp.func
+    def optional_zeros():
+        # zeros of the sums a build may leave out (gr, gp, gs, B, Q, gv2, gs2): the loop's starting values
+        return wp.vec2(), wp.vec2(), mat42(), mat23(), wp.mat33(), mat23(), mat43()
 
     @wp.func
     def pack(M: wp.mat22, gv: wp.mat22, gr: wp.vec2, gp: wp.vec2, gs: mat42, B: mat23, Q: wp.mat33, gv2: mat23,
@@ -170,13 +175,7 @@ def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool
     @wp.func
     def unpack(s: Any):
         # the sums of s; the sums the build leaves out are zero
-        gr = wp.vec2()
-        gp = wp.vec2()
-        gs = mat42()
-        B = mat23()
-        Q = wp.mat33()
-        gv2 = mat23()
-        gs2 = mat43()
+        gr, gp, gs, B, Q, gv2, gs2 = optional_zeros()
         if wp.static(need_rho):
             gr = wp.static(get2)(s, wp.static(at["gr"]))
         if wp.static(need_p):
@@ -191,7 +190,7 @@ def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool
                 gs2 = wp.static(get43)(s, wp.static(at["gs2"]))
         return wp.static(get22)(s, 0), wp.static(get22)(s, 4), gr, gp, gs, B, Q, gv2, gs2
 
-    return pack, unpack, size
+    return pack, unpack, optional_zeros, size
 
 
 @functools.cache
@@ -211,7 +210,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
     lanes = build.lanes
     thread = pair_thread(build)
     total = lane_sum(build)
-    pack, unpack, size = partial_sums(need_rho, need_p, need_sigma, quadratic)
+    pack, unpack, zeros, size = partial_sums(need_rho, need_p, need_sigma, quadratic)
 
     @wp.kernel(**build.kernel_options())
     def renormalise(count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32), f: Fields, h: float,
@@ -231,8 +230,8 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
         radius2 = radius * radius
         # the partial sums, packed (`partial_sums`) and added to in place component by component: a sum
         # assigned inside the loop's branch costs a select per component and neighbour (item 18)
-        sums = wp.static(pack)(wp.mat22(), wp.mat22(), wp.vec2(), wp.vec2(), mat42(), mat23(), wp.mat33(), mat23(),
-                               mat43())
+        gr0, gp0, gs0, B0, Q0, gv20, gs20 = wp.static(zeros)()
+        sums = wp.static(pack)(wp.mat22(), wp.mat22(), gr0, gp0, gs0, B0, Q0, gv20, gs20)
         si = sigma4(p_i, rec[i].S)
         for k in range(t[1], t[2], wp.static(lanes)):
             j = wp.max(index[k, i], 0)  # a listed index, >= 0: max tells the compiler, which drops Warp's
@@ -246,13 +245,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
                 w = -F(r, h) * (mass[j] / rec[j].rho)
                 gW = w * d  # grad_i W_ij V_j
                 dv = rec[j].v - vi
-                gr = wp.vec2()
-                gp = wp.vec2()
-                gs = mat42()
-                B = mat23()
-                Q = wp.mat33()
-                gv2 = mat23()
-                gs2 = mat43()
+                gr, gp, gs, B, Q, gv2, gs2 = wp.static(zeros)()
                 if wp.static(need_rho):
                     gr = (rec[j].rho - rho_i) * gW
                 if wp.static(need_p):
