@@ -14,9 +14,6 @@
 #   tools/gpu_session.sh open      under 6 minutes: what the H100 rows of 2026-12-15 left open: lanes 1 to 32 at
 #                                  H/dx 40 (the one-thread crossover), the 4 M block fresh and step_start, the wedge
 #                                  (H/dx 6) fresh and step_start as whole runs
-#   tools/gpu_session.sh item18    under 5 minutes: PERFORMANCE item 18 on a GPU: the step of bench_head/ (git archive
-#                                  020a5ae, the commit before it, git-excluded, carried) against now at H/dx 20 (8
-#                                  lanes) and 1 M (one lane), fresh and step_start; then the CUDA pair-loop tests
 #   tools/gpu_session.sh item19    under 9 minutes: PERFORMANCE items 18 to 21 on a GPU: now, bench_now/ (git archive of
 #                                  the commit in bench_now/REV) and bench_head/ (020a5ae, before item 18) at H/dx 20 (8 lanes) and 1 M
 #                                  (one lane), fresh and step_start; now again at 1 M, exact and fast math; then the
@@ -101,17 +98,6 @@ open)
       --set solver.midpoint_gradients=$g --out "/tmp/wedge_$g.h5" 2>&1 | tail -2 | tee "$OUT/wedge_$g.txt"
     python3 tools/wedge_summary.py "/tmp/wedge_$g.h5" 2>&1 | tail -1 | tee -a "$OUT/wedge_$g.txt"
   done ;;
-item18)
-  A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1"
-  if [ -d bench_head ]; then
-    (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 130 $B $A --midpoint-gradients fresh step_start --budget-s 110 \
-      --json "$OUT/bench_item18_head.json" 2>&1 | tee "$OUT/bench_item18_head.txt")
-  fi
-  timeout 130 $B $A --midpoint-gradients fresh step_start --budget-s 110 --json "$OUT/bench_item18.json" 2>&1 \
-    | tee "$OUT/bench_item18.txt"
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 110 python3 -m pytest -q --tb=short \
-    -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused)" tests/test_neighbours.py \
-    tests/test_midpoint_gradients.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
 item19)
   A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1 --midpoint-gradients fresh step_start"
   timeout 100 $B $A --budget-s 80 --json "$OUT/bench_item19.json" 2>&1 | tee "$OUT/bench_item19.txt"
