@@ -5,6 +5,7 @@ import pytest
 import warp as wp
 
 from helpers import STEEL, block_model, lattice
+from warpsph.fields import mat42
 from warpsph.riemann import muscl_pair, muscl_pair_vec2, muscl_pair_vec4, solve_pressure, solve_stress
 from warpsph.schemes import MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_SCHEMES, get_scheme
 from warpsph.solver import Solver
@@ -118,9 +119,6 @@ ALL += [(s, m, "quadratic", mom) for s in QUADRATIC_SCHEMES for m in MUSCL_OPTIO
 def _muscl_pairs(phi: wp.array(dtype=wp.vec2), s: wp.array(dtype=wp.vec2), out: wp.array(dtype=wp.vec2)):
     k = wp.tid()
     out[k] = muscl_pair(phi[k][0], s[k][0], phi[k][1], s[k][1])
-
-
-mat42 = wp.types.matrix(shape=(4, 2), dtype=float)
 
 
 @wp.kernel
