@@ -35,8 +35,8 @@ def _own_gradient_rates(solver, state):
     """The rates pass with ``own_gradient`` on ``state``, with the gradients the fields hold."""
     m, r = solver.model, solver.rates
     solver.ghosts.fill(state, solver.scheme)
-    launch_rates(solver.scheme, solver.neighbours, solver.fields(state), solver.prm, m.kind, m.body_force, r, m.n_real,
-                 m.device, solver.build, own_gradient=True)
+    launch_rates(solver.scheme, solver.neighbours, solver.fields(state), solver.scratch.record, solver.prm, m.kind,
+                 m.body_force, r, m.n_real, m.device, solver.build, own_gradient=True)
     return [a.numpy()[: m.n_real] for a in (r.drho, r.dv, r.dS, r.dp)]
 
 

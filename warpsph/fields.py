@@ -1,16 +1,59 @@
-"""The bundle of particle arrays the pair loops read (one per State), one particle's record as a
-pair flux reads it, and the pair-flux type."""
+"""The bundle of particle arrays the pair loops read (one per State), the renormalisation outputs a
+scheme reads of a neighbour as one record, one particle's fields as a pair flux reads them, and the
+pair-flux type."""
 
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
+from typing import Any
 
 import warp as wp
 
-from .model import MaterialProps, Record
+from .model import Constants, MaterialProps, Record
 
 mat42 = wp.types.matrix(shape=(4, 2), dtype=float)
 mat23 = wp.types.matrix(shape=(2, 3), dtype=float)
+
+#: the renormalisation pass's outputs a pair flux may read of a neighbour: name, shape, Warp type
+NEIGHBOUR_GRADIENTS = (("L", (2, 2), wp.mat22), ("K", (2, 3), mat23), ("grad_rho", (2,), wp.vec2),
+                       ("grad_p", (2,), wp.vec2), ("grad_v_slope", (2, 2), wp.mat22), ("grad_sigma", (4, 2), mat42))
+
+
+@dataclass(frozen=True)
+class GradientRecord:
+    """The renormalisation outputs a scheme's flux reads of a neighbour (``names``, a subset of
+    `NEIGHBOUR_GRADIENTS` in its order), interleaved in one Warp struct per particle (``dtype``;
+    `Scratch.record`; the arrays of `Fields` are strided views of it). A neighbour's gradients then
+    cost one address computation, not one per array, and the pair loop loads the fields it reads,
+    field by field, as it does the state's `Record` (docs/PERFORMANCE.md item 22)."""
+
+    names: tuple = ()
+
+    @property
+    def dtype(self):
+        """The record's struct: one field per name (a placeholder float when there is none)."""
+        return _record_struct(self.names)
+
+    @property
+    def offsets(self) -> dict:
+        """name -> (offset in bytes, Warp type) of each field in the record."""
+        c = self.dtype.ctype
+        return {name: (getattr(c, name).offset, dtype) for name, _, dtype in NEIGHBOUR_GRADIENTS if name in self.names}
+
+    @property
+    def size(self) -> int:
+        """Bytes per record."""
+        return wp.types.type_size_in_bytes(self.dtype)
+
+
+@functools.cache
+def _record_struct(names: tuple):
+    fields = {name: dtype for name, _, dtype in NEIGHBOUR_GRADIENTS if name in names} or {"unused": float}
+    doc = "Renormalisation outputs a pair flux reads of a neighbour (`GradientRecord`): " + (", ".join(names) or "none")
+    cls = type("Gradients_" + ("_".join(names) or "none"), (), {"__annotations__": fields, "__doc__": doc,
+                                                                "__module__": __name__})
+    return wp.struct(cls)
 
 
 @wp.struct
@@ -18,8 +61,7 @@ class Fields:
     """Views of one State plus the model arrays and the shared gradient scratch."""
 
     rec: wp.array(dtype=Record)  #: x, v, rho, p and S of the particles, one record each (`State.rec`)
-    mass: wp.array(dtype=float)
-    material: wp.array(dtype=wp.int32)
+    constants: wp.array(dtype=Constants)  #: mass and material of the particles (`Model.constants`)
     materials: wp.array(dtype=MaterialProps)
     L: wp.array(dtype=wp.mat22)  #: renormalisation matrix (eq. 20; Schur-complement inverse for the quadratic fit)
     K: wp.array(dtype=mat23)  #: quadratic-fit coupling B Q^-1 [1]; zero for the linear fit
@@ -28,6 +70,8 @@ class Fields:
     grad_v: wp.array(dtype=wp.mat22)  #: renormalised grad U, eq. 30 [1/s]
     grad_v_slope: wp.array(dtype=wp.mat22)  #: grad U of the linear fit for MUSCL slopes (grad_v itself unless quadratic)
     grad_sigma: wp.array(dtype=mat42)  #: rows: grad of sigma_xx, yy, xy, zz [Pa/m]
+    # L, K, grad_rho, grad_p, grad_v_slope, grad_sigma: views of `Scratch.record` where the scheme's
+    # GradientRecord holds them, separate arrays otherwise
 
 
 @wp.struct
@@ -51,42 +95,40 @@ class Particle:
 
 
 @functools.cache
-def particle_reader(grad_rho: bool = False, grad_p: bool = False, slopes: bool = False, grad_sigma: bool = False,
-                    L: bool = False, K: bool = False):
-    """``read(k, rec, material, materials, L, K, grad_rho, grad_p, grad_v_slope, grad_sigma) -> Particle``:
-    the state (from the records), material and the gradients selected at build time (``slopes``: the
-    MUSCL velocity slopes; ``L``, ``K``: the gradient's pair weights) from the arrays of `Fields`.
+def particle_reader(record: GradientRecord = GradientRecord()):
+    """``read(k, rec, constants, materials, grads) -> Particle``: the state (from the records), mass and
+    material, the material's constants and the renormalisation outputs that ``record`` holds, from
+    ``grads`` (`Scratch.record`, one ``record.dtype`` per particle).
 
     It takes the arrays, not the `Fields` struct: the pair loops (`interactions.rates_kernel`,
     `renormalisation.gradient_kernel`) unpack the struct's arrays into locals once, before their
     loop, because reading a struct parameter's arrays inside the loop, or passing the struct to a
     function there, keeps far more registers live on CUDA (a test loop over eight arrays: 94
     registers per thread against 56; docs/PERFORMANCE.md item 11)."""
+    has = {name: name in record.names for name, _, _ in NEIGHBOUR_GRADIENTS}
 
     @wp.func
-    def read(k: int, rec: wp.array(dtype=Record), material: wp.array(dtype=wp.int32), materials: wp.array(dtype=MaterialProps),
-             L_: wp.array(dtype=wp.mat22), K_: wp.array(dtype=mat23), grad_rho_: wp.array(dtype=wp.vec2),
-             grad_p_: wp.array(dtype=wp.vec2), grad_v_slope: wp.array(dtype=wp.mat22),
-             grad_sigma_: wp.array(dtype=mat42)) -> Particle:
+    def read(k: int, rec: wp.array(dtype=Record), constants: wp.array(dtype=Constants),
+             materials: wp.array(dtype=MaterialProps), grads: Any) -> Particle:
         q = Particle()
         q.v = rec[k].v
         q.rho = rec[k].rho
         q.p = rec[k].p
         q.S = rec[k].S
-        q.material = material[k]
-        q.props = materials[q.material]
-        if wp.static(L):
-            q.L = L_[k]
-        if wp.static(K):
-            q.K = K_[k]
-        if wp.static(grad_rho):
-            q.grad_rho = grad_rho_[k]
-        if wp.static(grad_p):
-            q.grad_p = grad_p_[k]
-        if wp.static(slopes):
-            q.grad_v_slope = grad_v_slope[k]
-        if wp.static(grad_sigma):
-            q.grad_sigma = grad_sigma_[k]
+        q.material = constants[k].material
+        q.props = materials[wp.max(q.material, 0)]  # an index >= 0: no negative-index wrap (item 18)
+        if wp.static(has["L"]):
+            q.L = grads[k].L
+        if wp.static(has["K"]):
+            q.K = grads[k].K
+        if wp.static(has["grad_rho"]):
+            q.grad_rho = grads[k].grad_rho
+        if wp.static(has["grad_p"]):
+            q.grad_p = grads[k].grad_p
+        if wp.static(has["grad_v_slope"]):
+            q.grad_v_slope = grads[k].grad_v_slope
+        if wp.static(has["grad_sigma"]):
+            q.grad_sigma = grads[k].grad_sigma
         return q
 
     return read
@@ -112,7 +154,7 @@ class PairFlux:
 def make_fields(state, model, scratch) -> Fields:
     f = Fields()
     f.rec = state.rec
-    f.mass, f.material, f.materials = model.mass, model.material, model.materials
+    f.constants, f.materials = model.constants, model.materials
     f.L, f.K, f.grad_rho, f.grad_p = scratch.L, scratch.K, scratch.grad_rho, scratch.grad_p
     f.grad_v, f.grad_v_slope, f.grad_sigma = scratch.grad_v, scratch.grad_v_slope, scratch.grad_sigma
     return f

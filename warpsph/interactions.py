@@ -12,12 +12,13 @@ correction over-reads the free-face bending strain rate by 24 % at H/dx = 6 (doc
 Under the consistent momentum option the continuity's central part is -rho_i tr(grad U_i), from
 the same gradient as the strain.
 
+This module evaluates its annotations where they stand (no ``from __future__ import annotations``):
+the kernel's argument for the neighbours' gradient records has the scheme's own record type.
+
 The loop walks the particle's neighbour list (`neighbours.py`), one thread per particle or, with
 ``lanes`` > 1, that many threads of a block sharing the list. The stepper calls the fused form, which
 advances the particle with its rates (`integrate.advance_func`) instead of storing them.
 """
-
-from __future__ import annotations
 
 import functools
 from typing import Any
@@ -89,12 +90,14 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
     thread = pair_thread(build)
     total = lane_sum(build)
     pack, unpack, size = partial_sums(tensor, divergence)
+    G = scheme.record.dtype
 
     @wp.kernel(**build.kernel_options())
     def rates(
         count: wp.array(dtype=wp.int32),
         index: wp.array2d(dtype=wp.int32),
         f: Fields,
+        grads: wp.array(dtype=G),  # `Scratch.record`: what the flux reads of a neighbour's gradients
         prm: PairParams,
         kind: wp.array(dtype=wp.int32),
         body_force: wp.vec2,
@@ -109,19 +112,14 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         i = t[0]
         # the struct's arrays unpacked once, outside the loop (`fields.particle_reader`: registers)
         rec = f.rec
-        mass = f.mass
-        material = f.material
+        constants = f.constants
         materials = f.materials
         L = f.L
         K = f.K
-        grad_rho = f.grad_rho
-        grad_p = f.grad_p
-        slopes = f.grad_v_slope
-        grad_sigma = f.grad_sigma
         radius = prm.radius
         h = prm.h
         xi = rec[i].x
-        own = wp.static(read)(i, rec, material, materials, L, K, grad_rho, grad_p, slopes, grad_sigma)
+        own = wp.static(read)(i, rec, constants, materials, grads)
         Li = L[i]
         Ki = mat23()  # the quadratic fit's K_i, read only under that fit
         if wp.static(scheme.gradient == "quadratic"):
@@ -138,9 +136,9 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
             # `Model`). Testing r^2, as the renormalisation pass does, would spare the skin's points a square
             # root but costs delta's pass a register (57: 32 warps per multiprocessor instead of 36)
             if r < radius:
-                other = wp.static(read)(j, rec, material, materials, L, K, grad_rho, grad_p, slopes, grad_sigma)
+                other = wp.static(read)(j, rec, constants, materials, grads)
                 q = 1.0 / (r * other.rho)  # one reciprocal serves 1 / r and V_j = m_j / rho_j (item 20)
-                Vj = mass[j] * r * q
+                Vj = constants[j].mass * r * q
                 gW = -F(r, h) * x_ji
                 fl = wp.static(flux)(own, other, x_ji, r, other.rho * q, gW, Vj, prm)
                 face = wp.mat22()  # eq. 45's face term, plus the own grad U (eq. 30) under own_gradient
@@ -155,7 +153,7 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
                         du = 2.0 * fl.face_dv
                     if wp.static(own_gradient):
                         du += other.v - own.v
-                    face = wp.outer(du, g) * Vg
+                    face = wp.outer(du, g * Vg)
                     if wp.static(divergence):
                         div = wp.dot(other.v - own.v, g) * Vg
                 pair = wp.static(pack)(fl.drho, fl.acc, face, div)
@@ -191,11 +189,12 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
     return rates
 
 
-def launch_rates(scheme, nb, fields: Fields, prm: PairParams, kind, body_force, rates, n: int, device,
-                 build: LoopBuild = LoopBuild(), adv: Advance | None = None, own_gradient: bool = False):
-    """The rates pass over ``n`` real particles: into ``rates``, or, given ``adv``, straight into
-    the advanced state (fused); ``own_gradient``: see `rates_kernel`."""
+def launch_rates(scheme, nb, fields: Fields, grads, prm: PairParams, kind, body_force, rates, n: int, device,
+                 build: LoopBuild = LoopBuild(), adv=None, own_gradient: bool = False):
+    """The rates pass over ``n`` real particles: into ``rates``, or, given ``adv`` (an `Advance`),
+    straight into the advanced state (fused); ``grads``: `Scratch.record`; ``own_gradient``: see
+    `rates_kernel`."""
     launch_pairs(rates_kernel(scheme, build, adv is not None, own_gradient), n,
-                 [nb.count, nb.index, fields, prm, kind, wp.vec2(*body_force), rates.drho, rates.dv, rates.dS, rates.dp,
+                 [nb.count, nb.index, fields, grads, prm, kind, wp.vec2(*body_force), rates.drho, rates.dv, rates.dS, rates.dp,
                   adv if adv is not None else Advance()],
                  build, device)

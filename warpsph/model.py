@@ -133,6 +133,9 @@ class Model:
         ghost_capacity: number of ghost slots.
         mass: ``wp.array(float)`` [kg per m of width], shape (n_total,).
         material: ``wp.array(int32)``, index into ``materials``, shape (n_total,).
+        constants: the same storage as mass and material, one `Constants` per particle: the pair
+            loops read a neighbour's mass and material through one address (``mass`` and ``material``
+            are strided views of it; docs/PERFORMANCE.md item 22).
         kind: ``wp.array(int32)``, FREE / PRESCRIBED / GHOST, shape (n_total,).
         x0: ``wp.array(vec2)`` reference (initial) positions [m], shape (n_real,).
         v_prescribed: ``wp.array(vec2)`` velocity of PRESCRIBED particles [m/s], shape (n_real,).
@@ -168,8 +171,13 @@ class Model:
         pad = self.ghost_capacity
         d = self.device
         self.x0 = wp.array(np.asarray(x0, dtype=np.float32), dtype=wp.vec2, device=d)
-        self.mass = wp.array(np.concatenate([np.asarray(mass, np.float32), np.zeros(pad, np.float32)]), dtype=float, device=d)
-        self.material = wp.array(np.concatenate([np.asarray(material, np.int32), np.zeros(pad, np.int32)]), dtype=wp.int32, device=d)
+        both = np.zeros((self.n_total, 2), np.int32)  # mass (float32 bits) and material, particle by particle
+        both[: self.n_real, 0] = np.asarray(mass, np.float32).view(np.int32)
+        both[: self.n_real, 1] = np.asarray(material, np.int32)
+        storage = wp.array(both, dtype=wp.int32, device=d)
+        self.constants = strided_view(storage, 0, Constants, (self.n_total,), (8,))
+        self.mass = strided_view(storage, 0, float, (self.n_total,), (8,))
+        self.material = strided_view(storage, 4, wp.int32, (self.n_total,), (8,))
         self.kind = wp.array(np.concatenate([np.asarray(kind, np.int32), np.full(pad, GHOST, np.int32)]), dtype=wp.int32, device=d)
         self.v_prescribed = wp.array(np.asarray(v_prescribed, np.float32).reshape(-1, 2), dtype=wp.vec2, device=d)
         self.materials = wp.array([m.props() for m in self.material_list], dtype=MaterialProps, device=d)
@@ -231,6 +239,14 @@ class Model:
         p[:n] = [self.material_list[m].c0 ** 2 * self.material_list[m].density for m in self.material_host] * es[:n]
         s.p.assign(p)
         return s
+
+
+@wp.struct
+class Constants:
+    """One particle's constants as a pair loop reads them of a neighbour (`Model.constants`)."""
+
+    mass: float  #: [kg per m of width]
+    material: wp.int32  #: index into `Model.materials`
 
 
 @wp.struct
@@ -303,7 +319,11 @@ class State:
 
 
 def _check_record_layout():
-    """`Record` must lay its fields where `State.RECORD` puts them (offsets in floats)."""
+    """`Record` must lay its fields where `State.RECORD` puts them (offsets in floats), and `Constants`
+    mass then material, as `Model` stores them."""
+    k = Constants.ctype
+    if (k.mass.offset, k.material.offset, wp.types.type_size_in_bytes(Constants)) != (0, 4, 8):
+        raise RuntimeError("Constants must hold mass at byte 0 and material at byte 4, 8 bytes in all")
     c = Record.ctype
     offsets = {name: getattr(c, name).offset // 4 for name, _, _ in State.RECORD}
     if offsets != {name: at for name, _, at in State.RECORD} or wp.types.type_size_in_bytes(Record) != 4 * State.RECORD_FLOATS:

@@ -220,13 +220,12 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
         i = t[0]
         # the struct's arrays unpacked once, outside the loop (`fields.particle_reader`: registers)
         rec = f.rec  # a neighbour's x, v, rho, p and S through one address (`model.Record`)
-        mass = f.mass
-        material = f.material
+        constants = f.constants  # a neighbour's mass and material through one address (`model.Constants`)
         xi = rec[i].x
         vi = rec[i].v
         rho_i = rec[i].rho
         p_i = rec[i].p
-        material_i = material[i]
+        material_i = constants[i].material
         radius2 = radius * radius
         # the partial sums, packed (`partial_sums`) and added to in place component by component: a sum
         # assigned inside the loop's branch costs a select per component and neighbour (item 18)
@@ -240,9 +239,9 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
             r2 = wp.dot(d, d)
             # within 2h (on r^2: no square root for the skin's points) and of the own body; every listed
             # point has mass (unused ghost slots are not listed)
-            if r2 < radius2 and material[j] == material_i:
+            if r2 < radius2 and constants[j].material == material_i:
                 r = wp.sqrt(r2)
-                w = -F(r, h) * (mass[j] / rec[j].rho)
+                w = -F(r, h) * (constants[j].mass / rec[j].rho)
                 gW = w * d  # grad_i W_ij V_j
                 dv = rec[j].v - vi
                 gr, gp, gs, B, Q, gv2, gs2 = wp.static(zeros)()

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import warp as wp
 
 from .continuity import central_density_rate, delta_diffusion, interface_density_rate
-from .fields import PairFlux, PairParams, Particle, particle_reader
+from .fields import GradientRecord, PairFlux, PairParams, Particle, particle_reader
 from .renormalisation import own_weight
 from .momentum import (artificial_viscosity, central_stress_force, consistent_stress_force, interface_pressure_force,
                        interface_traction_force)
@@ -66,7 +66,8 @@ class Scheme:
     stress_pressure: bool  #: solid pressure from the stress update (eq. 6) instead of the EOS
     gradient: str = "linear"  #: renormalised gradient fit: "linear" (eq. 19-20) or "quadratic"
     momentum: str = "paper"  #: "paper" sums or the "consistent" (energy-conserving) central part
-    read: object = None  #: wp.func (k, Fields) -> Particle: the fields ``flux`` reads (`fields.particle_reader`)
+    read: object = None  #: wp.func (k, rec, constants, materials, grads) -> Particle: what ``flux`` reads (`fields.particle_reader`)
+    record: GradientRecord = GradientRecord()  #: the renormalisation outputs ``flux`` reads of a neighbour
 
     @property
     def consistent(self) -> bool:
@@ -245,13 +246,15 @@ def get_scheme(name: str, muscl: str = "none", gradient: str = "linear", momentu
         raise ValueError(f"gradient 'quadratic' is available for {', '.join(QUADRATIC_SCHEMES)} only")
     c, q = momentum == "consistent", gradient == "quadratic"
     slopes = (name == "riemann_p" and muscl == "pu") or (name == "riemann_sigma" and muscl != "none")
-    read = particle_reader(grad_rho=name == "delta" or muscl == "test1", grad_p=muscl == "pu", slopes=slopes,
-                           grad_sigma=name == "riemann_sigma" and muscl != "none", L=c, K=c and q)
+    reads = {"L": c, "K": c and q, "grad_rho": name == "delta" or muscl == "test1", "grad_p": muscl == "pu",
+             "grad_v_slope": slopes, "grad_sigma": name == "riemann_sigma" and muscl != "none"}
+    record = GradientRecord(tuple(field for field, on in reads.items() if on))
+    read = particle_reader(record)
     if name in ("plain", "delta"):
         return Scheme(name, muscl, _central_flux(name == "delta", c, q), name == "delta", False, False, False, False,
-                      gradient, momentum, read)
+                      gradient, momentum, read, record)
     if name == "riemann_p":
         return Scheme(name, muscl, _riemann_p_flux(muscl, c, q), False, muscl == "pu", False, False, False,
-                      gradient, momentum, read)
+                      gradient, momentum, read, record)
     return Scheme(name, muscl, _riemann_sigma_flux(muscl, c, q), muscl == "test1", False, muscl != "none", True, True,
-                  gradient, momentum, read)
+                  gradient, momentum, read, record)

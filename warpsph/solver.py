@@ -31,9 +31,10 @@ import numpy as np
 import warp as wp
 
 from .boundary import Ghosts
-from .fields import PairParams, make_fields, mat23, mat42
+from .fields import NEIGHBOUR_GRADIENTS, GradientRecord, PairParams, make_fields
 from .integrate import Advance, launch_advance, make_advance
 from .interactions import launch_rates, rates_kernel
+from .layout import strided_view
 from .model import Model, State
 from .neighbours import SKIN, LoopBuild, Neighbours
 from .renormalisation import launch_renormalise, renormalise_kernel
@@ -41,17 +42,23 @@ from .schemes import Scheme
 
 
 class Scratch:
-    """Per-particle work arrays shared by the evaluations (renormalisation outputs)."""
+    """Per-particle work arrays shared by the evaluations (renormalisation outputs).
 
-    def __init__(self, n, device, separate_slopes: bool = False):
-        self.L = wp.zeros(n, dtype=wp.mat22, device=device)
-        self.K = wp.zeros(n, dtype=mat23, device=device)
-        self.grad_rho = wp.zeros(n, dtype=wp.vec2, device=device)
-        self.grad_p = wp.zeros(n, dtype=wp.vec2, device=device)
-        self.grad_v = wp.zeros(n, dtype=wp.mat22, device=device)
-        #: MUSCL slopes of U from the linear fit; the same array as grad_v unless the quadratic fit is used
-        self.grad_v_slope = wp.zeros(n, dtype=wp.mat22, device=device) if separate_slopes else self.grad_v
-        self.grad_sigma = wp.zeros(n, dtype=mat42, device=device)
+    What the scheme's flux reads of a neighbour (``record``, a `fields.GradientRecord`) is stored
+    interleaved, one record per particle in ``self.record``, and those fields' arrays are strided
+    views of it; the others are arrays of their own."""
+
+    def __init__(self, n, device, record: GradientRecord = GradientRecord(), separate_slopes: bool = False):
+        self.record = wp.zeros(n, dtype=record.dtype, device=device)
+        at = record.offsets
+        for name, _, dtype in NEIGHBOUR_GRADIENTS:
+            if name in at:
+                view = strided_view(self.record, at[name][0], dtype, (n,), (record.size,))
+            else:
+                view = wp.zeros(n, dtype=dtype, device=device)
+            setattr(self, name, view)
+        #: grad U (eq. 30); the MUSCL slopes of U (linear fit) are the same array unless the quadratic fit is used
+        self.grad_v = wp.zeros(n, dtype=wp.mat22, device=device) if separate_slopes else self.grad_v_slope
 
 
 class Rates:
@@ -128,7 +135,7 @@ class Solver:
                                           particle_major=self.lanes > 1)
         self.ghosts = Ghosts(model, nb.park)
         nb.ghost_count = self.ghosts.count  # the grid bins the live ghost slots only
-        self.scratch = Scratch(model.n_total, d, scheme.gradient == "quadratic")
+        self.scratch = Scratch(model.n_total, d, scheme.record, scheme.gradient == "quadratic")
         self.rates = Rates(model.n_total, d)
         self.mid = State(model.n_total, d)
         self.dt = wp.zeros(1, dtype=float, device=d)
@@ -197,7 +204,7 @@ class Solver:
             launch_renormalise(self.scheme, nb, f, m.h, m.n_real, m.device, self.build)
         if not lagged or rebuilt:  # a rebuild may have given the ghost slots other sources
             self.ghosts.mirror(f)
-        launch_rates(self.scheme, nb, f, self.prm, m.kind, m.body_force, self.rates, m.n_real, m.device, self.build,
+        launch_rates(self.scheme, nb, f, self.scratch.record, self.prm, m.kind, m.body_force, self.rates, m.n_real, m.device, self.build,
                      advance, own_gradient=lagged)
 
     # -- time stepping ---------------------------------------------------------------
