@@ -14,10 +14,10 @@
 #   tools/gpu_session.sh open      under 6 minutes: what the H100 rows of 2026-12-15 left open: lanes 1 to 32 at
 #                                  H/dx 40 (the one-thread crossover), the 4 M block fresh and step_start, the wedge
 #                                  (H/dx 6) fresh and step_start as whole runs
-#   tools/gpu_session.sh item19    under 9 minutes: PERFORMANCE items 18 to 21 on a GPU: now, bench_now/ (git archive of
+#   tools/gpu_session.sh item19    under 9 minutes: PERFORMANCE items 18 to 22 on a GPU: now, bench_now/ (git archive of
 #                                  the commit in bench_now/REV) and bench_head/ (020a5ae, before item 18) at H/dx 20 (8 lanes) and 1 M
-#                                  (one lane), fresh and step_start; now again at 1 M, exact and fast math; then the
-#                                  CUDA pair-loop tests
+#                                  (one lane), fresh and step_start; now again at 1 M, exact and fast math; each pass
+#                                  alone at 1 M (tools/pass_times.py), now and bench_now/; then the CUDA pair-loop tests
 #   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40, 4 to 16 with
 #                                  register caps 168 and 128; at 1 M exact and fast math, caps none, 168, 128;
 #                                  with bench_head/ (an earlier checkout, git-excluded) its rows first
@@ -100,16 +100,21 @@ open)
   done ;;
 item19)
   A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1 --midpoint-gradients fresh step_start"
-  timeout 100 $B $A --budget-s 80 --json "$OUT/bench_item19.json" 2>&1 | tee "$OUT/bench_item19.txt"
+  timeout 85 $B $A --budget-s 70 --json "$OUT/bench_item19.json" 2>&1 | tee "$OUT/bench_item19.txt"
   for t in bench_now bench_head; do  # an earlier commit (bench_now/REV) and the one before item 18 (bench_head: 020a5ae)
-    [ -d $t ] && (cd $t && PYTHONPATH=/tmp/site:$PWD timeout 100 $B $A --budget-s 80 --json "$OUT/bench_item19_$t.json" \
+    [ -d $t ] && (cd $t && PYTHONPATH=/tmp/site:$PWD timeout 85 $B $A --budget-s 70 --json "$OUT/bench_item19_$t.json" \
       2>&1 | tee "$OUT/bench_item19_$t.txt")
   done
-  timeout 100 $B --beam --sizes 1000000 --schemes delta riemann_sigma+test1 --midpoint-gradients fresh step_start \
-    --math exact fast --budget-s 80 --json "$OUT/bench_item19_again.json" 2>&1 | tee "$OUT/bench_item19_again.txt"
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 110 python3 -m pytest -q --tb=short \
-    -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused or muscl or ghost)" \
-    tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_ghosts.py 2>&1 \
+  timeout 85 $B --beam --sizes 1000000 --schemes delta riemann_sigma+test1 --midpoint-gradients fresh step_start \
+    --math exact fast --budget-s 70 --json "$OUT/bench_item19_again.json" 2>&1 | tee "$OUT/bench_item19_again.txt"
+  P="--device cuda:0 --size 1000000 --reps 50 --variants delta riemann_sigma+test1 riemann_p+pu"
+  for t in . bench_now; do  # each pass alone at 1 M, now and bench_now/ (the tool of this checkout on that code)
+    [ -d $t ] && (cd $t && PYTHONPATH=/tmp/site:$PWD timeout 50 python3 "$OLDPWD/tools/pass_times.py" $P \
+      --json "$OUT/pass_times_${t#.}.json" 2>&1 | tee "$OUT/pass_times_${t#.}.txt")
+  done
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 100 python3 -m pytest -q --tb=short \
+    -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused or muscl or ghost or reader or views)" \
+    tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_ghosts.py tests/test_records.py 2>&1 \
     | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
 lanes)
   if [ -d bench_head ]; then  # the step before this phase's changes (git archive <rev>, git-excluded), same machine
@@ -184,8 +189,8 @@ item19short)
   [ -d bench_head ] && (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 80 $B $A --budget-s 60 \
     --json "$OUT/bench_item19_bench_head.json" 2>&1 | tee "$OUT/bench_item19_bench_head.txt")
   WARPSPH_TEST_DEVICES=cuda:0 timeout 100 python3 -m pytest -q --tb=short \
-    -k "cuda and (cooperative or step_start or graph or fused or muscl or fluid)" \
-    tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py 2>&1 \
+    -k "cuda and (cooperative or step_start or graph or fused or muscl or fluid or reader or views)" \
+    tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_records.py 2>&1 \
     | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
 fastacc)
   for m in exact fast; do  # the accuracy rows with CUDA's approximate division and square root beside exact

@@ -1,0 +1,87 @@
+"""Time each pair-loop pass on its own: the renormalisation pass and the (fused) rates pass of a block.
+
+    python tools/pass_times.py --device cpu --size 20000 --variants delta riemann_sigma+test1 riemann_p+pu
+    python tools/pass_times.py --device cuda:0 --size 1000000 --reps 100
+
+Each pass is launched ``--reps`` times at the state `bench.block_solver` leaves (two steps in, list
+built); the row is the fastest launch, synchronised, in ms and in ns per particle. The minimum is
+what to compare between two checkouts on a machine whose speed wanders (a shared CPU): slow launches
+are interference, never the code. Run each checkout alternately (``cd <archive> && PYTHONPATH=$PWD
+python tools/pass_times.py ...``). On CUDA the launches are direct (no graph), so the times include a
+launch's few microseconds; `bench.py --profile` has the device time of every kernel in a step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import warp as wp  # noqa: E402
+
+import bench  # noqa: E402
+from benchlib import device_name  # noqa: E402
+from warpsph.integrate import make_advance  # noqa: E402
+from warpsph.interactions import launch_rates  # noqa: E402
+from warpsph.renormalisation import launch_renormalise  # noqa: E402
+
+
+def pass_times(label: str, size: int, device, reps: int) -> dict:
+    model = bench.block_model(size, device)
+    solver, a, _ = bench.block_solver(model, label)
+    m, nb, f = solver.model, solver.neighbours, solver.fields(a)
+    adv = make_advance(m, a, a.v, solver.dt, 0.5, solver.mid, nb, end_of_step=False)  # a step's first half, fused
+    # checkouts before docs/PERFORMANCE.md item 22 have no gradient record (the tool times those too)
+    record = (solver.scratch.record,) if hasattr(solver.scratch, "record") else ()
+    launches = {
+        "renorm": lambda: launch_renormalise(solver.scheme, nb, f, m.h, m.n_real, m.device, solver.build),
+        "rates": lambda: launch_rates(solver.scheme, nb, f, *record, solver.prm, m.kind, m.body_force, solver.rates,
+                                      m.n_real, m.device, solver.build, adv),
+    }
+    out = {}
+    for name, launch in launches.items():
+        launch()
+        wp.synchronize_device(device)
+        best = float("inf")
+        for _ in range(reps):
+            t = time.perf_counter()
+            launch()
+            wp.synchronize_device(device)
+            best = min(best, time.perf_counter() - t)
+        out[name] = best
+    return {"variant": label, "n_particles": m.n_real, "listed_per_particle": float(nb.count.numpy().mean()),
+            **{f"{k}_ms": 1e3 * v for k, v in out.items()}, **{f"{k}_ns_per_particle": 1e9 * v / m.n_real for k, v in out.items()}}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--size", type=int, default=20000, help="particles in the block (default 20 000)")
+    p.add_argument("--variants", nargs="+", default=["delta", "riemann_sigma+test1", "riemann_p+pu"])
+    p.add_argument("--reps", type=int, default=40, help="launches per pass; the fastest is kept (default 40)")
+    p.add_argument("--json", help="also write the rows here")
+    args = p.parse_args(argv)
+    if args.reps < 1 or args.size < 4:
+        p.error("--reps must be >= 1 and --size >= 4")
+    wp.config.quiet = True
+    wp.init()
+    device = wp.get_device(args.device)
+    print(f"device {device_name(device)}, warp {wp.config.version}, fastest of {args.reps} launches")
+    print(f"{'variant':34s} {'N':>8s} {'renorm ms':>10s} {'rates ms':>9s} {'renorm ns/p':>12s} {'rates ns/p':>11s}")
+    rows = []
+    for label in args.variants:
+        r = pass_times(label, args.size, device, args.reps)
+        rows.append(r)
+        print(f"{label:34s} {r['n_particles']:8d} {r['renorm_ms']:10.3f} {r['rates_ms']:9.3f} "
+              f"{r['renorm_ns_per_particle']:12.2f} {r['rates_ns_per_particle']:11.2f}", flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"device": device_name(device), "warp": wp.config.version,
+                                               "reps": args.reps, "rows": rows}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
