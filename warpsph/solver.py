@@ -44,9 +44,10 @@ from .schemes import Scheme
 class Scratch:
     """Per-particle work arrays shared by the evaluations (renormalisation outputs).
 
-    What the scheme's flux reads of a neighbour (``record``, a `fields.GradientRecord`) is stored
-    interleaved, one record per particle in ``self.record``, and those fields' arrays are strided
-    views of it; the others are arrays of their own."""
+    Attributes (shape (n,)): ``L``, ``K``, ``grad_rho``, ``grad_p``, ``grad_v_slope``, ``grad_sigma``
+    (`fields.NEIGHBOUR_GRADIENTS`), ``grad_v``; and ``record``, one ``record.dtype`` per particle. What the
+    scheme's flux reads of a neighbour (``record``, a `fields.GradientRecord`) is stored there,
+    interleaved, and those fields' arrays are strided views of it; the others are arrays of their own."""
 
     def __init__(self, n, device, record: GradientRecord = GradientRecord(), separate_slopes: bool = False):
         self.record = wp.zeros(n, dtype=record.dtype, device=device)
