@@ -1,32 +1,49 @@
 """The interleaved records the pair loops read of a neighbour: `Model.constants` (mass, material) and
 `Scratch.record` (the renormalisation outputs a scheme's flux reads). Their typed arrays are strided
 views of the same storage, so what a kernel writes through a view must be what the scheme's reader
-(`fields.particle_reader`) returns, field by field, for every scheme's record layout."""
+(`fields.particle_reader`) returns, field by field, for every record layout a scheme has."""
+
+import functools
+import itertools
+import math
 
 import numpy as np
 import pytest
 import warp as wp
 
 from helpers import lattice
-from warpsph.fields import NEIGHBOUR_GRADIENTS
-from warpsph.model import FREE, Constants, Material, Model, MaterialProps, Record
-from warpsph.schemes import get_scheme, parse_variant
+from warpsph.fields import NEIGHBOUR_GRADIENTS, GradientRecord, mat23, mat42
+from warpsph.model import FREE, Constants, Material, MaterialProps, Model, Record
+from warpsph.schemes import GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, get_scheme, parse_variant, variant_label
 from warpsph.solver import Scratch
 
-VARIANTS = ["delta", "riemann_p+pu", "riemann_sigma+test1", "riemann_sigma+test2", "riemann_sigma+test1:quadratic,consistent",
-            "riemann_p+pu:quadratic,consistent", "riemann_sigma"]
+MATERIALS = [Material("a", 7800.0, 200e9, 0.3), Material("b", 2700.0, 67.5e9, 0.34)]
 
 
-def _reader_kernel(scheme):
+def _one_variant_per_layout():
+    """A variant label for each distinct record layout over every scheme and option."""
+    out = {}
+    for (name, muscls), gradient, momentum in itertools.product(MUSCL_OPTIONS.items(), GRADIENT_OPTIONS, MOMENTUM_OPTIONS):
+        for muscl in muscls:
+            scheme = get_scheme(name, muscl, gradient, momentum)
+            out.setdefault((scheme.record.names, scheme.gradient), variant_label(name, muscl, gradient, momentum))
+    return sorted(out.values())
+
+
+LAYOUTS = _one_variant_per_layout()
+
+
+@functools.cache
+def _reader_kernel(label):
+    scheme = get_scheme(*parse_variant(label))
     read = scheme.read
     G = scheme.record.dtype
 
-    @wp.kernel
+    @wp.kernel(module="unique")
     def read_all(rec: wp.array(dtype=Record), constants: wp.array(dtype=Constants),
                  materials: wp.array(dtype=MaterialProps), grads: wp.array(dtype=G), L: wp.array(dtype=wp.mat22),
-                 K: wp.array(dtype=wp.types.matrix(shape=(2, 3), dtype=float)), grad_rho: wp.array(dtype=wp.vec2),
-                 grad_p: wp.array(dtype=wp.vec2), slope: wp.array(dtype=wp.mat22),
-                 grad_sigma: wp.array(dtype=wp.types.matrix(shape=(4, 2), dtype=float)), material: wp.array(dtype=wp.int32)):
+                 K: wp.array(dtype=mat23), grad_rho: wp.array(dtype=wp.vec2), grad_p: wp.array(dtype=wp.vec2),
+                 slope: wp.array(dtype=wp.mat22), grad_sigma: wp.array(dtype=mat42), material: wp.array(dtype=wp.int32)):
         k = wp.tid()
         q = wp.static(read)(k, rec, constants, materials, grads)
         L[k] = q.L
@@ -40,27 +57,39 @@ def _reader_kernel(scheme):
     return read_all
 
 
-@pytest.mark.parametrize("label", VARIANTS)
-def test_the_reader_returns_what_the_views_hold(device, label):
+def _model(n, device, **kw):
+    return Model(x0=lattice(n, 1, 0.01), mass=kw.pop("mass", np.full(n, 0.78)), material=kw.pop("material", np.arange(n) % 2),
+                 kind=np.full(n, FREE, np.int32), v_prescribed=np.zeros((n, 2)), materials=MATERIALS, dx=0.01, h=0.015,
+                 device=device, **kw)
+
+
+def test_every_layout_is_tested():
+    """The layouts below cover those of every scheme x MUSCL x gradient x momentum option (at least the
+    seven of docs/PERFORMANCE.md item 22's table)."""
+    assert len(LAYOUTS) >= 7
+    assert {"delta", "riemann_sigma+test1", "riemann_p+pu"} <= set(LAYOUTS)
+
+
+@pytest.mark.parametrize("label", LAYOUTS)
+def test_the_reader_returns_what_was_written(device, label):
     """Random values written through the scratch's typed arrays come back from the scheme's reader exactly
-    for the fields its record holds (zero for the others, which the reader leaves out)."""
+    for the fields its record holds (zero for the others, which the reader leaves out); grad_v is the
+    slopes' array itself under the linear fit (the MUSCL slopes are eq. 30's gradient)."""
     scheme = get_scheme(*parse_variant(label))
     n = 37
     scratch = Scratch(n, device, scheme.record, scheme.gradient == "quadratic")
+    assert (scratch.grad_v is scratch.grad_v_slope) == (scheme.gradient == "linear")
     rng = np.random.default_rng(7)
     shapes = {name: (n,) + shape for name, shape, _ in NEIGHBOUR_GRADIENTS}
     written = {name: rng.standard_normal(shapes[name]).astype(np.float32) for name in shapes}
     for name in shapes:  # all of them: views that overlapped would overwrite one another
         getattr(scratch, name).assign(written[name])
-    x = lattice(37, 1, 0.01)
-    model = Model(x0=x, mass=np.full(n, 0.78), material=np.arange(n) % 2, kind=np.full(n, FREE, np.int32),
-                  v_prescribed=np.zeros((n, 2)), materials=[Material("a", 7800.0, 200e9, 0.3), Material("b", 2700.0, 67.5e9, 0.34)],
-                  dx=0.01, h=0.015, device=device)
+    model = _model(n, device)
     state = model.state()
     out = {name: wp.zeros(n, dtype=dtype, device=device) for name, _, dtype in NEIGHBOUR_GRADIENTS}
     material = wp.zeros(n, dtype=wp.int32, device=device)
-    wp.launch(_reader_kernel(scheme), n, inputs=[state.rec, model.constants, model.materials, scratch.record,
-                                                 *out.values(), material], device=device)
+    wp.launch(_reader_kernel(label), n, inputs=[state.rec, model.constants, model.materials, scratch.record,
+                                                *out.values(), material], device=device)
     np.testing.assert_array_equal(material.numpy(), np.arange(n) % 2)
     for name in shapes:
         got = out[name].numpy()
@@ -78,23 +107,39 @@ def test_the_records_hold_what_the_flux_reads():
               "riemann_sigma+test2": {"grad_v_slope", "grad_sigma"},
               "riemann_sigma+test1:quadratic,consistent": {"L", "K", "grad_rho", "grad_v_slope", "grad_sigma"},
               "delta:linear,consistent": {"L", "grad_rho"}}
+    floats = {name: math.prod(shape) for name, shape, _ in NEIGHBOUR_GRADIENTS}
     for label, names in expect.items():
         record = get_scheme(*parse_variant(label)).record
         assert set(record.names) == names, label
-        assert record.size == 4 * max(1, sum({"L": 4, "K": 6, "grad_rho": 2, "grad_p": 2, "grad_v_slope": 4,
-                                              "grad_sigma": 8}[k] for k in names))
+        assert record.size == 4 * max(1, sum(floats[k] for k in names)), label
+
+
+def test_a_record_of_unknown_or_unordered_names_is_refused():
+    with pytest.raises(ValueError, match="must be distinct names"):
+        GradientRecord(("grad_v",))
+    with pytest.raises(ValueError, match="must be distinct names"):
+        GradientRecord(("grad_sigma", "grad_rho"))
 
 
 def test_mass_and_material_are_views_of_the_constants(device):
-    """`Model.mass` and `Model.material` read and write the same storage as `Model.constants`."""
+    """`Model.mass` and `Model.material` read and write the same storage as `Model.constants`, each its own
+    half of every record."""
     n = 5
-    model = Model(x0=lattice(5, 1, 0.01), mass=np.arange(1, n + 1) * 0.5, material=[0, 1, 1, 0, 1],
-                  kind=np.full(n, FREE, np.int32), v_prescribed=np.zeros((n, 2)),
-                  materials=[Material("a", 7800.0, 200e9, 0.3), Material("b", 2700.0, 67.5e9, 0.34)], dx=0.01, h=0.015,
-                  ghost_capacity=2, device=device)
+    model = _model(n, device, mass=np.arange(1, n + 1) * 0.5, material=[0, 1, 1, 0, 1], ghost_capacity=2)
     c = model.constants.numpy()
     np.testing.assert_array_equal(c["mass"], [0.5, 1.0, 1.5, 2.0, 2.5, 0.0, 0.0])
     np.testing.assert_array_equal(c["material"], [0, 1, 1, 0, 1, 0, 0])
     model.mass.assign(np.full(n + 2, 3.0, np.float32))
     np.testing.assert_array_equal(model.constants.numpy()["material"], [0, 1, 1, 0, 1, 0, 0])
     np.testing.assert_array_equal(model.constants.numpy()["mass"], np.full(n + 2, 3.0))
+    model.material.assign(np.ones(n + 2, np.int32))
+    np.testing.assert_array_equal(model.constants.numpy()["mass"], np.full(n + 2, 3.0))
+    np.testing.assert_array_equal(model.constants.numpy()["material"], np.ones(n + 2))
+
+
+@pytest.mark.parametrize("material", [[0, 1], [0, 1, 2, 0, 1], [0, -1, 0, 0, 1]])
+def test_a_material_index_out_of_range_is_refused(material):
+    """One material index per particle, each naming one of the model's materials (the pair loops index the
+    materials with it unchecked)."""
+    with pytest.raises(ValueError, match="material must hold one index"):
+        _model(5, "cpu", material=material)

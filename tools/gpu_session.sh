@@ -112,10 +112,13 @@ item19)
     [ -d $t ] && (cd $t && PYTHONPATH=/tmp/site:$PWD timeout 50 python3 "$OLDPWD/tools/pass_times.py" $P \
       --json "$OUT/pass_times_${t#.}.json" 2>&1 | tee "$OUT/pass_times_${t#.}.txt")
   done
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 100 python3 -m pytest -q --tb=short \
-    -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused or muscl or ghost or reader or views)" \
-    tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_ghosts.py tests/test_records.py 2>&1 \
-    | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 90 python3 -m pytest -q --tb=short \
+    -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused or muscl or ghost or views)" \
+    tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_ghosts.py tests/test_records.py \
+    2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt"
+  R="tests/test_records.py::test_the_reader_returns_what_was_written"  # two of its layouts (each compiles a kernel)
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 30 python3 -m pytest -q --tb=short "$R[cuda:0-riemann_sigma+test1]" \
+    "$R[cuda:0-riemann_p+pu:quadratic,consistent]" 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | tee -a "$OUT/pytest_cuda.txt" ;;
 lanes)
   if [ -d bench_head ]; then  # the step before this phase's changes (git archive <rev>, git-excluded), same machine
     (cd bench_head && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \
@@ -189,7 +192,7 @@ item19short)
   [ -d bench_head ] && (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 80 $B $A --budget-s 60 \
     --json "$OUT/bench_item19_bench_head.json" 2>&1 | tee "$OUT/bench_item19_bench_head.txt")
   WARPSPH_TEST_DEVICES=cuda:0 timeout 100 python3 -m pytest -q --tb=short \
-    -k "cuda and (cooperative or step_start or graph or fused or muscl or fluid or reader or views)" \
+    -k "cuda and (cooperative or step_start or graph or fused or muscl or fluid or views)" \
     tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_records.py 2>&1 \
     | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
 fastacc)

@@ -53,8 +53,10 @@ def pass_times(label: str, size: int, device, reps: int) -> dict:
             wp.synchronize_device(device)
             best = min(best, time.perf_counter() - t)
         out[name] = best
-    return {"variant": label, "n_particles": m.n_real, "listed_per_particle": float(nb.count.numpy().mean()),
-            **{f"{k}_ms": 1e3 * v for k, v in out.items()}, **{f"{k}_ns_per_particle": 1e9 * v / m.n_real for k, v in out.items()}}
+    row = {"variant": label, "n_particles": m.n_real, "listed_per_particle": float(nb.count.numpy().mean())}
+    for k, v in out.items():
+        row[f"{k}_ms"], row[f"{k}_ns_per_particle"] = 1e3 * v, 1e9 * v / m.n_real
+    return row
 
 
 def main(argv=None):

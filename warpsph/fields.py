@@ -30,6 +30,11 @@ class GradientRecord:
 
     names: tuple = ()
 
+    def __post_init__(self):
+        order = [name for name, _, _ in NEIGHBOUR_GRADIENTS]
+        if any(n not in order for n in self.names) or list(self.names) != [n for n in order if n in self.names]:
+            raise ValueError(f"GradientRecord: {self.names} must be distinct names of {order}, in that order")
+
     @property
     def dtype(self):
         """The record's struct: one field per name (a placeholder float when there is none)."""
@@ -96,9 +101,9 @@ class Particle:
 
 @functools.cache
 def particle_reader(record: GradientRecord = GradientRecord()):
-    """``read(k, rec, constants, materials, grads) -> Particle``: the state (from the records), mass and
-    material, the material's constants and the renormalisation outputs that ``record`` holds, from
-    ``grads`` (`Scratch.record`, one ``record.dtype`` per particle).
+    """``read(k, rec, constants, materials, grads) -> Particle``: the state (from the records), the material
+    index (from the constants), the material's constants and the renormalisation outputs that ``record``
+    holds, from ``grads`` (`Scratch.record`, one ``record.dtype`` per particle).
 
     It takes the arrays, not the `Fields` struct: the pair loops (`interactions.rates_kernel`,
     `renormalisation.gradient_kernel`) unpack the struct's arrays into locals once, before their

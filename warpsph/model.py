@@ -167,6 +167,10 @@ class Model:
             raise ValueError(f"mass must hold one finite, positive value per particle ({self.n_real}); the pair "
                              "loops take every listed neighbour as a particle (zero mass marks unused ghost slots, "
                              "which are never listed)")
+        mat = np.asarray(material)
+        if mat.shape != (self.n_real,) or not np.all((mat >= 0) & (mat < len(self.material_list))):
+            raise ValueError(f"material must hold one index into the {len(self.material_list)} materials per "
+                             f"particle ({self.n_real})")
 
         pad = self.ghost_capacity
         d = self.device

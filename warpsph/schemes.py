@@ -66,7 +66,8 @@ class Scheme:
     stress_pressure: bool  #: solid pressure from the stress update (eq. 6) instead of the EOS
     gradient: str = "linear"  #: renormalised gradient fit: "linear" (eq. 19-20) or "quadratic"
     momentum: str = "paper"  #: "paper" sums or the "consistent" (energy-conserving) central part
-    read: object = None  #: wp.func (k, rec, constants, materials, grads) -> Particle: what ``flux`` reads (`fields.particle_reader`)
+    #: wp.func (k, rec, constants, materials, grads) -> Particle: what ``flux`` reads (`fields.particle_reader`)
+    read: object = None
     record: GradientRecord = GradientRecord()  #: the renormalisation outputs ``flux`` reads of a neighbour
 
     @property

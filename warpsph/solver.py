@@ -45,20 +45,22 @@ class Scratch:
     """Per-particle work arrays shared by the evaluations (renormalisation outputs).
 
     Attributes (shape (n,)): ``L``, ``K``, ``grad_rho``, ``grad_p``, ``grad_v_slope``, ``grad_sigma``
-    (`fields.NEIGHBOUR_GRADIENTS`), ``grad_v``; and ``record``, one ``record.dtype`` per particle. What the
-    scheme's flux reads of a neighbour (``record``, a `fields.GradientRecord`) is stored there,
-    interleaved, and those fields' arrays are strided views of it; the others are arrays of their own."""
+    (`fields.NEIGHBOUR_GRADIENTS`), ``grad_v``; ``record``, one ``layout.dtype`` per particle, and ``layout``
+    (a `fields.GradientRecord`: what the scheme's flux reads of a neighbour). Those fields are stored in
+    ``record``, interleaved, and their arrays are strided views of it; the others are arrays of their own.
+    ``grad_v`` (eq. 30) is the ``grad_v_slope`` array itself (the MUSCL slopes of the linear fit) unless
+    ``separate_slopes`` (the quadratic fit)."""
 
-    def __init__(self, n, device, record: GradientRecord = GradientRecord(), separate_slopes: bool = False):
-        self.record = wp.zeros(n, dtype=record.dtype, device=device)
-        at = record.offsets
+    def __init__(self, n, device, layout: GradientRecord = GradientRecord(), separate_slopes: bool = False):
+        self.layout = layout
+        self.record = wp.zeros(n, dtype=layout.dtype, device=device)
+        at = layout.offsets
         for name, _, dtype in NEIGHBOUR_GRADIENTS:
             if name in at:
-                view = strided_view(self.record, at[name][0], dtype, (n,), (record.size,))
+                view = strided_view(self.record, at[name][0], dtype, (n,), (layout.size,))
             else:
                 view = wp.zeros(n, dtype=dtype, device=device)
             setattr(self, name, view)
-        #: grad U (eq. 30); the MUSCL slopes of U (linear fit) are the same array unless the quadratic fit is used
         self.grad_v = wp.zeros(n, dtype=wp.mat22, device=device) if separate_slopes else self.grad_v_slope
 
 
@@ -205,8 +207,8 @@ class Solver:
             launch_renormalise(self.scheme, nb, f, m.h, m.n_real, m.device, self.build)
         if not lagged or rebuilt:  # a rebuild may have given the ghost slots other sources
             self.ghosts.mirror(f)
-        launch_rates(self.scheme, nb, f, self.scratch.record, self.prm, m.kind, m.body_force, self.rates, m.n_real, m.device, self.build,
-                     advance, own_gradient=lagged)
+        launch_rates(self.scheme, nb, f, self.scratch.record, self.prm, m.kind, m.body_force, self.rates, m.n_real,
+                     m.device, self.build, advance, own_gradient=lagged)
 
     # -- time stepping ---------------------------------------------------------------
     def step(self, state_in: State, state_out: State, check: bool = True):
