@@ -175,13 +175,11 @@ class Model:
         pad = self.ghost_capacity
         d = self.device
         self.x0 = wp.array(np.asarray(x0, dtype=np.float32), dtype=wp.vec2, device=d)
-        both = np.zeros((self.n_total, 2), np.int32)  # mass (float32 bits) and material, particle by particle
-        both[: self.n_real, 0] = np.asarray(mass, np.float32).view(np.int32)
-        both[: self.n_real, 1] = np.asarray(material, np.int32)
-        storage = wp.array(both, dtype=wp.int32, device=d)
-        self.constants = strided_view(storage, 0, Constants, (self.n_total,), (8,))
-        self.mass = strided_view(storage, 0, float, (self.n_total,), (8,))
-        self.material = strided_view(storage, 4, wp.int32, (self.n_total,), (8,))
+        self.constants = wp.zeros(self.n_total, dtype=Constants, device=d)
+        self.mass = strided_view(self.constants, 0, float, (self.n_total,), (8,))
+        self.material = strided_view(self.constants, 4, wp.int32, (self.n_total,), (8,))
+        self.mass.assign(np.concatenate([np.asarray(mass, np.float32), np.zeros(pad, np.float32)]))
+        self.material.assign(np.concatenate([mat.astype(np.int32), np.zeros(pad, np.int32)]))
         self.kind = wp.array(np.concatenate([np.asarray(kind, np.int32), np.full(pad, GHOST, np.int32)]), dtype=wp.int32, device=d)
         self.v_prescribed = wp.array(np.asarray(v_prescribed, np.float32).reshape(-1, 2), dtype=wp.vec2, device=d)
         self.materials = wp.array([m.props() for m in self.material_list], dtype=MaterialProps, device=d)
