@@ -1,9 +1,11 @@
+import dataclasses
+
 import numpy as np
 import pytest
 import warp as wp
 
 from helpers import STEEL, block_model, lattice
-from warpsph.model import FREE, PRESCRIBED, Wall
+from warpsph.model import FREE, PRESCRIBED, Material, Model, Wall
 from warpsph.neighbours import neighbour_lists
 from warpsph.schemes import get_scheme
 from warpsph.solver import Solver
@@ -148,6 +150,55 @@ def test_register_cap_and_fast_math_keep_the_rates(device):
         got = _rates(Solver(model, scheme, lanes=1, **options), state)
         for a, b in zip(got, ref):
             assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max()), options
+
+
+def _general(solver):
+    """``solver`` with the pair loops of a model of several materials (they read each neighbour's)."""
+    solver.build = dataclasses.replace(solver.build, one_material=False)
+    return solver
+
+
+@pytest.mark.parametrize("scheme", [("riemann_sigma", "test1"), ("riemann_p", "pu", "linear", "consistent"),
+                                    ("delta", "none", "quadratic", "consistent")])
+def test_one_material_loops_give_the_general_rates(device, scheme):
+    """A model of one material gets pair loops that read no material at a neighbour
+    (`LoopBuild.one_material`); their rates equal those of the general loops, which read each
+    neighbour's material index and constants, ghosts of a no-slip wall included. The variants cover
+    every use of a neighbour's material: its wave speeds (Riemann-sigma), its EOS (Riemann-p's MUSCL
+    on p), the own-body factor of eq. 45 and the consistent sums of one material."""
+    dx = 0.01
+    x = lattice(12, 8, dx) + np.random.default_rng(3).uniform(-0.1, 0.1, (96, 2)) * dx
+    model = block_model(x, dx, device, walls=[Wall(point=(0.0, 0.0), normal=(0.0, 1.0), no_slip=True)],
+                        ghost_capacity=12 * 4)
+    state = model.state(v=np.random.default_rng(4).normal(0.0, 0.1, x.shape))
+    one = Solver(model, get_scheme(*scheme))
+    assert one.build.one_material
+    ref = _rates(_general(Solver(model, get_scheme(*scheme))), state)
+    got = _rates(one, state)
+    assert int(one.ghosts.count.numpy()[0]) >= 12
+    for a, b in zip(got, ref):
+        assert np.allclose(a, b, rtol=1e-6, atol=1e-6 * np.abs(b).max())
+
+
+def test_a_model_of_two_materials_reads_each_neighbours(device):
+    """With two materials the Solver builds the general loops; the one-material loops would give
+    other rates there (aluminium read as steel across the interface), so the test above can tell them
+    apart."""
+    dx = 0.01
+    x = lattice(12, 8, dx)
+    n = len(x)
+    material = (x[:, 0] > x[:, 0].mean()).astype(np.int32)
+    steel, aluminium = STEEL, Material("aluminium", 2700.0, 67.5e9, 0.34)
+    mass = np.where(material == 1, aluminium.density, steel.density) * dx * dx
+    model = Model(x0=x, mass=mass, material=material, kind=np.full(n, FREE, np.int32), v_prescribed=np.zeros((n, 2)),
+                  materials=[steel, aluminium], dx=dx, h=1.5 * dx, device=device)
+    state = model.state(v=np.random.default_rng(4).normal(0.0, 0.1, x.shape))
+    general = Solver(model, get_scheme("riemann_sigma", "test1"))
+    assert not general.build.one_material
+    wrong = Solver(model, get_scheme("riemann_sigma", "test1"))
+    wrong.build = dataclasses.replace(wrong.build, one_material=True)
+    ref, got = _rates(general, state), _rates(wrong, state)
+    assert not np.allclose(got[1], ref[1], rtol=1e-3, atol=1e-3 * np.abs(ref[1]).max())
 
 
 @pytest.mark.parametrize("scheme", [("delta", "none"), ("riemann_sigma", "test2")])

@@ -36,7 +36,7 @@ LAYOUTS = _one_variant_per_layout()
 @functools.cache
 def _reader_kernel(label):
     scheme = get_scheme(*parse_variant(label))
-    read = scheme.read
+    read = scheme.reader()
     G = scheme.record.dtype
 
     @wp.kernel(module="unique")

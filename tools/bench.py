@@ -296,6 +296,7 @@ def solver_row(case, label, solver, a, b, args, bw, base_ns, **extra):
                graph=bool(solver.use_graph), floor_bytes_by_pass=passes, listed_per_particle=listed,
                rebuilds=nb.rebuilds() - builds, skin_h=nb.skin / solver.model.h, lanes=solver.lanes,
                fast_math=solver.build.fast_math, max_registers=solver.build.max_registers,
+               one_material=solver.build.one_material,
                midpoint_gradients=solver.midpoint_gradients, **extra)
 
 
@@ -434,7 +435,8 @@ def main(argv=None):
         labels, points = plan(args)
         lanes = sorted(set(args.lanes) | set(args.block_lanes or []))
         variants = set(labels).union(*points.values())
-        compile_pair_loops([(variant_scheme(v), LoopBuild(n, b["fast_math"], b["max_registers"])) for v in variants
+        # the block and the beam are of one material: their Solvers build the one-material loops (`LoopBuild`)
+        compile_pair_loops([(variant_scheme(v), LoopBuild(n, b["fast_math"], b["max_registers"], True)) for v in variants
                             for n in lanes for b in builds(args)], dev, 16,
                            step_start="step_start" in args.midpoint_gradients)
         print(f"pair loops compiled in {time.perf_counter() - t0:.0f} s", flush=True)

@@ -113,7 +113,7 @@ item19)
       --json "$OUT/pass_times_${t#.}.json" 2>&1 | tee "$OUT/pass_times_${t#.}.txt")
   done
   WARPSPH_TEST_DEVICES=cuda:0 timeout 90 python3 -m pytest -q --tb=short \
-    -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused or muscl or ghost or views)" \
+    -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused or muscl or ghost or views or material)" \
     tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_ghosts.py tests/test_records.py \
     2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt"
   R="tests/test_records.py::test_the_reader_returns_what_was_written"  # two of its layouts (each compiles a kernel)

@@ -26,9 +26,11 @@ def main(device: str = "cuda:0"):
     wp.config.enable_cpu_blocks = True  # as the tests set it (a CPU smoke run)
     wp.init()
     t0 = time.perf_counter()
-    builds = [(get_scheme(*s), LoopBuild(n)) for s, n in PLAN] + [(get_scheme(*s), LoopBuild(1)) for s, _ in PLAN]
-    builds += [(get_scheme("riemann_sigma", "test1"), LoopBuild(1, max_registers=96)),
-               (get_scheme("riemann_sigma", "test1"), LoopBuild(1, fast_math=True))]
+    # the tests' blocks are of one material: their Solvers build the one-material loops (`LoopBuild`)
+    builds = [(get_scheme(*s), LoopBuild(n, one_material=True)) for s, n in PLAN]
+    builds += [(get_scheme(*s), LoopBuild(1, one_material=True)) for s, _ in PLAN]
+    builds += [(get_scheme("riemann_sigma", "test1"), LoopBuild(1, max_registers=96, one_material=True)),
+               (get_scheme("riemann_sigma", "test1"), LoopBuild(1, fast_math=True, one_material=True))]
     compile_pair_loops(builds, device, max_workers=16, stored=True)
     n = len(builds)
     print(f"the pair loops of {n} builds compiled in {time.perf_counter() - t0:.0f} s")

@@ -108,12 +108,15 @@ def main(argv=None):
     p.add_argument("--lanes", type=int, nargs="+", default=[1])
     p.add_argument("--max-registers", type=int, nargs="+", default=[0], help="register caps; 0: the compiler's choice")
     p.add_argument("--fast-math", action="store_true")
+    p.add_argument("--one-material", action="store_true",
+                   help="build the loops of a one-material model (LoopBuild.one_material, as the Solver does for one)")
     p.add_argument("--arch", type=int, default=90, help="compute capability x 10 (default 90: H100/H200)")
     p.add_argument("--cuobjdump", help="path of cuobjdump: adds the SASS instructions of each pair loop")
     args = p.parse_args(argv)
     wp.config.quiet = True
     wp.init()
-    print(f"sm_{args.arch}, blocks of LoopBuild.block_dim threads (128; 32 at 32 lanes), warp {wp.__version__}")
+    print(f"sm_{args.arch}, blocks of LoopBuild.block_dim threads (128; 32 at 32 lanes), warp {wp.__version__}"
+          + (", fast math" if args.fast_math else "") + (", one material" if args.one_material else ""))
     print(f"{'variant':36s} {'lanes':>5s} {'cap':>4s} {'pass':7s} {'regs':>5s} {'spill B':>8s} {'warps/SM':>9s}"
           + (f" {'loop SASS':>9s}" if args.cuobjdump else ""))
     with tempfile.TemporaryDirectory() as tmp:
@@ -121,7 +124,7 @@ def main(argv=None):
             scheme = variant_scheme(label)
             for lanes in args.lanes:
                 for cap in args.max_registers:
-                    build = LoopBuild(lanes, args.fast_math, cap or None)
+                    build = LoopBuild(lanes, args.fast_math, cap or None, args.one_material)
                     for name, k in (("renorm", renormalise_kernel(scheme, build)), ("rates", rates_kernel(scheme, build, True))):
                         a = kernel_attributes(k, build.block_dim, args.arch, Path(tmp), args.cuobjdump)
                         allocated = -(-a["registers"] // 8) * 8  # registers are allocated 8 at a time per thread

@@ -100,10 +100,11 @@ class Particle:
 
 
 @functools.cache
-def particle_reader(record: GradientRecord = GradientRecord()):
+def particle_reader(record: GradientRecord = GradientRecord(), one_material: bool = False):
     """``read(k, rec, constants, materials, grads) -> Particle``: the state (from the records), the material
     index (from the constants), the material's constants and the renormalisation outputs that ``record``
-    holds, from ``grads`` (`Scratch.record`, one ``record.dtype`` per particle).
+    holds, from ``grads`` (`Scratch.record`, one ``record.dtype`` per particle). ``one_material`` (the model
+    has one, `neighbours.LoopBuild`): material 0 and its constants, read at no particle's index.
 
     It takes the arrays, not the `Fields` struct: the pair loops (`interactions.rates_kernel`,
     `renormalisation.gradient_kernel`) unpack the struct's arrays into locals once, before their
@@ -120,8 +121,11 @@ def particle_reader(record: GradientRecord = GradientRecord()):
         q.rho = rec[k].rho
         q.p = rec[k].p
         q.S = rec[k].S
-        q.material = constants[k].material
-        q.props = materials[wp.max(q.material, 0)]  # an index >= 0: no negative-index wrap (item 18)
+        if wp.static(one_material):
+            q.props = materials[0]
+        else:
+            q.material = constants[k].material
+            q.props = materials[wp.max(q.material, 0)]  # an index >= 0: no negative-index wrap (item 18)
         if wp.static(has["L"]):
             q.L = grads[k].L
         if wp.static(has["K"]):

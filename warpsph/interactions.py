@@ -80,7 +80,7 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
     _, F = smoothing_funcs(dim)
     advance = advance_func(scheme.stress_pressure)
     flux = scheme.flux
-    read = scheme.read
+    read = scheme.reader(build.one_material)
     faces = scheme.grad_v_from_faces
     consistent = scheme.consistent
     tensor = faces or own_gradient  # a grad U sum in the loop

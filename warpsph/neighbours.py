@@ -168,11 +168,17 @@ class LoopBuild:
     division, square root and transcendentals (``--use_fast_math``); ``max_registers``: a cap on
     the registers per thread (CUDA ``__maxnreg__``; fewer registers let more warps share a
     multiprocessor, at the price of spills). The last two are ignored on the CPU.
+
+    ``one_material``: the model has a single material (`Solver` sets it from the model, not the
+    user). The loops then take a neighbour's material constants to be the particle's own and every
+    neighbour to be of its body, and read neither at j: the material index and the dependent load of
+    its constants leave each neighbour's chain (docs/PERFORMANCE.md item 23).
     """
 
     lanes: int = 1
     fast_math: bool = False
     max_registers: int | None = None
+    one_material: bool = False
 
     def __post_init__(self):
         if self.lanes not in LANE_OPTIONS:

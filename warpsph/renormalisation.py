@@ -225,7 +225,9 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
         vi = rec[i].v
         rho_i = rec[i].rho
         p_i = rec[i].p
-        material_i = constants[i].material
+        material_i = int(0)  # all one material under build.one_material: no read at i or j
+        if wp.static(not build.one_material):
+            material_i = constants[i].material
         radius2 = radius * radius
         # the partial sums, packed (`partial_sums`) and added to in place component by component: a sum
         # assigned inside the loop's branch costs a select per component and neighbour (item 18)
@@ -239,7 +241,10 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
             r2 = wp.dot(d, d)
             # within 2h (on r^2: no square root for the skin's points) and of the own body; every listed
             # point has mass (unused ghost slots are not listed)
-            if r2 < radius2 and constants[j].material == material_i:
+            inside = r2 < radius2
+            if wp.static(not build.one_material):
+                inside = inside and constants[j].material == material_i
+            if inside:
                 r = wp.sqrt(r2)
                 w = -F(r, h) * (constants[j].mass / rec[j].rho)
                 gW = w * d  # grad_i W_ij V_j

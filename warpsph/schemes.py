@@ -2,7 +2,7 @@
 
 Every flux has the signature ``(a: Particle, b: Particle, x_ji, r, inv_r, gW, Vj, prm: PairParams) ->
 PairFlux`` for particle a = i and its neighbour b = j, with ``gW = grad_i W_ij``,
-``x_ji = x_j - x_i`` and ``inv_r = 1 / r``; the scheme's ``read`` (`fields.particle_reader`) loads exactly the fields
+``x_ji = x_j - x_i`` and ``inv_r = 1 / r``; the scheme's ``reader`` (`fields.particle_reader`) loads exactly the fields
 its flux uses, once for i before the pair loop and once per neighbour within 2h. The pair loop
 (`interactions.py`) is written once and calls the selected flux through ``wp.static``, so
 the choice is made when the kernel is built, never per pair at run time.
@@ -66,9 +66,12 @@ class Scheme:
     stress_pressure: bool  #: solid pressure from the stress update (eq. 6) instead of the EOS
     gradient: str = "linear"  #: renormalised gradient fit: "linear" (eq. 19-20) or "quadratic"
     momentum: str = "paper"  #: "paper" sums or the "consistent" (energy-conserving) central part
-    #: wp.func (k, rec, constants, materials, grads) -> Particle: what ``flux`` reads (`fields.particle_reader`)
-    read: object = None
     record: GradientRecord = GradientRecord()  #: the renormalisation outputs ``flux`` reads of a neighbour
+
+    def reader(self, one_material: bool = False):
+        """wp.func (k, rec, constants, materials, grads) -> Particle: what ``flux`` reads
+        (`fields.particle_reader`; ``one_material``: see `neighbours.LoopBuild`)."""
+        return particle_reader(self.record, one_material)
 
     @property
     def consistent(self) -> bool:
@@ -250,12 +253,11 @@ def get_scheme(name: str, muscl: str = "none", gradient: str = "linear", momentu
     reads = {"L": c, "K": c and q, "grad_rho": name == "delta" or muscl == "test1", "grad_p": muscl == "pu",
              "grad_v_slope": slopes, "grad_sigma": name == "riemann_sigma" and muscl != "none"}
     record = GradientRecord(tuple(field for field, on in reads.items() if on))
-    read = particle_reader(record)
     if name in ("plain", "delta"):
         return Scheme(name, muscl, _central_flux(name == "delta", c, q), name == "delta", False, False, False, False,
-                      gradient, momentum, read, record)
+                      gradient, momentum, record)
     if name == "riemann_p":
         return Scheme(name, muscl, _riemann_p_flux(muscl, c, q), False, muscl == "pu", False, False, False,
-                      gradient, momentum, read, record)
+                      gradient, momentum, record)
     return Scheme(name, muscl, _riemann_sigma_flux(muscl, c, q), muscl == "test1", False, muscl != "none", True, True,
-                  gradient, momentum, read, record)
+                  gradient, momentum, record)

@@ -130,8 +130,9 @@ class Solver:
         lo, hi = (x0.min(axis=0), x0.max(axis=0)) if bounds is None else bounds
         if lanes is None:
             lanes = default_lanes(d, model.n_real)
-        #: how the pair loops are built: lanes (threads per particle), fast math, register cap (ValueError if bad)
-        self.build = LoopBuild(int(lanes), bool(fast_math), max_registers)
+        #: how the pair loops are built: lanes (threads per particle), fast math, register cap (ValueError if
+        #: bad), and whether the model has one material (the loops then read no material at j)
+        self.build = LoopBuild(int(lanes), bool(fast_math), max_registers, len(model.material_list) == 1)
         if not d.is_cuda and not wp.config.enable_cpu_blocks:  # a CPU block is one thread: it would do every lane's work
             self.build = dataclasses.replace(self.build, lanes=1)
         self.neighbours = nb = Neighbours(model.n_total, model.n_real, model.h, lo, hi, d, skin,
