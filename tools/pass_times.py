@@ -6,7 +6,8 @@
 Each pass is launched ``--reps`` times at the state `bench.block_solver` leaves (two steps in, list
 built); the row is the fastest launch, synchronised, in ms and in ns per particle. The minimum is
 what to compare between two checkouts on a machine whose speed wanders (a shared CPU): slow launches
-are interference, never the code. Run each checkout alternately (``cd <archive> && PYTHONPATH=$PWD
+are interference, never the code. ``--general`` adds a row of the loops a model of several materials
+gets (the block has one; `LoopBuild.one_material`), its launches interleaved with the Solver's. Run each checkout alternately (``cd <archive> && PYTHONPATH=$PWD
 python tools/pass_times.py ...``). On CUDA the launches are direct (no graph), so the times include a
 launch's few microseconds; `bench.py --profile` has the device time of every kernel in a step.
 """
@@ -14,6 +15,7 @@ launch's few microseconds; `bench.py --profile` has the device time of every ker
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -30,33 +32,39 @@ from warpsph.interactions import launch_rates  # noqa: E402
 from warpsph.renormalisation import launch_renormalise  # noqa: E402
 
 
-def pass_times(label: str, size: int, device, reps: int) -> dict:
+def pass_times(label: str, size: int, device, reps: int, general: bool = False) -> list[dict]:
+    """One row of the passes as the Solver builds them; ``general``: and one of the loops a model of
+    several materials gets (`LoopBuild.one_material` off), their launches interleaved with the first's."""
     model = bench.block_model(size, device)
     solver, a, _ = bench.block_solver(model, label)
     m, nb, f = solver.model, solver.neighbours, solver.fields(a)
     adv = make_advance(m, a, a.v, solver.dt, 0.5, solver.mid, nb, end_of_step=False)  # a step's first half, fused
     # checkouts before docs/PERFORMANCE.md item 22 have no gradient record (the tool times those too)
     record = (solver.scratch.record,) if hasattr(solver.scratch, "record") else ()
-    launches = {
-        "renorm": lambda: launch_renormalise(solver.scheme, nb, f, m.h, m.n_real, m.device, solver.build),
-        "rates": lambda: launch_rates(solver.scheme, nb, f, *record, solver.prm, m.kind, m.body_force, solver.rates,
-                                      m.n_real, m.device, solver.build, adv),
-    }
-    out = {}
-    for name, launch in launches.items():
-        launch()
-        wp.synchronize_device(device)
-        best = float("inf")
-        for _ in range(reps):
-            t = time.perf_counter()
-            launch()
-            wp.synchronize_device(device)
-            best = min(best, time.perf_counter() - t)
-        out[name] = best
-    row = {"variant": label, "n_particles": m.n_real, "listed_per_particle": float(nb.count.numpy().mean())}
-    for k, v in out.items():
-        row[f"{k}_ms"], row[f"{k}_ns_per_particle"] = 1e3 * v, 1e9 * v / m.n_real
-    return row
+    builds = {"solver": solver.build}
+    if general:
+        builds["general"] = dataclasses.replace(solver.build, one_material=False)
+    best = {}
+    for rep in range(reps + 1):  # the first round compiles and loads: not timed
+        for loops, build in builds.items():
+            for name, launch in (
+                    ("renorm", lambda: launch_renormalise(solver.scheme, nb, f, m.h, m.n_real, m.device, build)),
+                    ("rates", lambda: launch_rates(solver.scheme, nb, f, *record, solver.prm, m.kind, m.body_force,
+                                                   solver.rates, m.n_real, m.device, build, adv))):
+                t = time.perf_counter()
+                launch()
+                wp.synchronize_device(device)
+                if rep:
+                    best[loops, name] = min(best.get((loops, name), float("inf")), time.perf_counter() - t)
+    rows = []
+    for loops in builds:
+        row = {"variant": label, "loops": loops, "n_particles": m.n_real,
+               "listed_per_particle": float(nb.count.numpy().mean())}
+        for name in ("renorm", "rates"):
+            v = best[loops, name]
+            row[f"{name}_ms"], row[f"{name}_ns_per_particle"] = 1e3 * v, 1e9 * v / m.n_real
+        rows.append(row)
+    return rows
 
 
 def main(argv=None):
@@ -65,6 +73,8 @@ def main(argv=None):
     p.add_argument("--size", type=int, default=20000, help="particles in the block (default 20 000)")
     p.add_argument("--variants", nargs="+", default=["delta", "riemann_sigma+test1", "riemann_p+pu"])
     p.add_argument("--reps", type=int, default=40, help="launches per pass; the fastest is kept (default 40)")
+    p.add_argument("--general", action="store_true",
+                   help="also time the loops of a model of several materials (LoopBuild.one_material off), interleaved")
     p.add_argument("--json", help="also write the rows here")
     args = p.parse_args(argv)
     if args.reps < 1 or args.size < 4:
@@ -73,13 +83,14 @@ def main(argv=None):
     wp.init()
     device = wp.get_device(args.device)
     print(f"device {device_name(device)}, warp {wp.config.version}, fastest of {args.reps} launches")
-    print(f"{'variant':34s} {'N':>8s} {'renorm ms':>10s} {'rates ms':>9s} {'renorm ns/p':>12s} {'rates ns/p':>11s}")
+    print(f"{'variant':34s} {'loops':8s} {'N':>8s} {'renorm ms':>10s} {'rates ms':>9s} {'renorm ns/p':>12s} "
+          f"{'rates ns/p':>11s}")
     rows = []
     for label in args.variants:
-        r = pass_times(label, args.size, device, args.reps)
-        rows.append(r)
-        print(f"{label:34s} {r['n_particles']:8d} {r['renorm_ms']:10.3f} {r['rates_ms']:9.3f} "
-              f"{r['renorm_ns_per_particle']:12.2f} {r['rates_ns_per_particle']:11.2f}", flush=True)
+        for r in pass_times(label, args.size, device, args.reps, args.general):
+            rows.append(r)
+            print(f"{label:34s} {r['loops']:8s} {r['n_particles']:8d} {r['renorm_ms']:10.3f} {r['rates_ms']:9.3f} "
+                  f"{r['renorm_ns_per_particle']:12.2f} {r['rates_ns_per_particle']:11.2f}", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps({"device": device_name(device), "warp": wp.config.version,
                                                "reps": args.reps, "rows": rows}, indent=1))
