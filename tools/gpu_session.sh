@@ -14,11 +14,11 @@
 #   tools/gpu_session.sh open      under 6 minutes: what the H100 rows of 2026-12-15 left open: lanes 1 to 32 at
 #                                  H/dx 40 (the one-thread crossover), the 4 M block fresh and step_start, the wedge
 #                                  (H/dx 6) fresh and step_start as whole runs
-#   tools/gpu_session.sh item19    under 9.5 minutes: PERFORMANCE items 18 to 23 on a GPU: now, bench_now/ (git archive of
-#                                  the commit in bench_now/REV) and bench_head/ (020a5ae, before item 18) at H/dx 20 (8 lanes) and 1 M
-#                                  (one lane), fresh and step_start; now again at 1 M, exact and fast math; each pass
-#                                  alone at 1 M (tools/pass_times.py; now with --general), now and bench_now/; then the
-#                                  CUDA pair-loop tests
+#   tools/gpu_session.sh item19    under 9.5 minutes: PERFORMANCE items 18 to 23 on a GPU: now and bench_head/ (git archive
+#                                  of 020a5ae, before item 18) at H/dx 20 (8 lanes) and 1 M (one lane), fresh and
+#                                  step_start; now at 1 M with step_start, exact and fast math, and register caps 80 and 72
+#                                  for riemann_sigma+test1; each pass alone at 1 M (tools/pass_times.py --general: the
+#                                  general loops beside the one-material ones); then the CUDA pair-loop tests
 #   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40, 4 to 16 with
 #                                  register caps 168 and 128; at 1 M exact and fast math, caps none, 168, 128;
 #                                  with bench_head/ (an earlier checkout, git-excluded) its rows first
@@ -102,17 +102,16 @@ open)
 item19)
   A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1 --midpoint-gradients fresh step_start"
   timeout 85 $B $A --budget-s 70 --json "$OUT/bench_item19.json" 2>&1 | tee "$OUT/bench_item19.txt"
-  for t in bench_now bench_head; do  # an earlier commit (bench_now/REV) and the one before item 18 (bench_head: 020a5ae)
-    [ -d $t ] && (cd $t && PYTHONPATH=/tmp/site:$PWD timeout 85 $B $A --budget-s 70 --json "$OUT/bench_item19_$t.json" \
-      2>&1 | tee "$OUT/bench_item19_$t.txt")
-  done
-  timeout 85 $B --beam --sizes 1000000 --schemes delta riemann_sigma+test1 --midpoint-gradients fresh step_start \
-    --math exact fast --budget-s 70 --json "$OUT/bench_item19_again.json" 2>&1 | tee "$OUT/bench_item19_again.txt"
-  P="--device cuda:0 --size 1000000 --reps 50 --variants delta riemann_sigma+test1 riemann_p+pu"
-  # each pass alone at 1 M: now, with the general loops beside the one-material ones (item 23), and bench_now/
-  timeout 70 python3 tools/pass_times.py $P --general --json "$OUT/pass_times_.json" 2>&1 | tee "$OUT/pass_times_.txt"
-  [ -d bench_now ] && (cd bench_now && PYTHONPATH=/tmp/site:$PWD timeout 50 python3 "$OLDPWD/tools/pass_times.py" $P \
-      --json "$OUT/pass_times_bench_now.json" 2>&1 | tee "$OUT/pass_times_bench_now.txt")
+  [ -d bench_head ] && (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 85 $B $A --budget-s 70 \
+    --json "$OUT/bench_item19_bench_head.json" 2>&1 | tee "$OUT/bench_item19_bench_head.txt")  # 020a5ae, before item 18
+  M="--beam --sizes 1000000 --midpoint-gradients step_start --math exact fast"
+  timeout 70 $B $M --schemes delta riemann_sigma+test1 --budget-s 55 --json "$OUT/bench_item19_again.json" 2>&1 \
+    | tee "$OUT/bench_item19_again.txt"
+  timeout 70 $B $M --schemes riemann_sigma+test1 --max-registers 80 72 --budget-s 55 \
+    --json "$OUT/bench_item19_caps.json" 2>&1 | tee "$OUT/bench_item19_caps.txt"  # 24 and 28 warps/SM, with spills
+  # each pass alone at 1 M, the general loops beside the one-material ones (item 23)
+  timeout 80 python3 tools/pass_times.py --device cuda:0 --size 1000000 --reps 50 --general \
+    --variants delta riemann_sigma+test1 riemann_p+pu --json "$OUT/pass_times.json" 2>&1 | tee "$OUT/pass_times.txt"
   WARPSPH_TEST_DEVICES=cuda:0 timeout 90 python3 -m pytest -q --tb=short \
     -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused or muscl or ghost or views or material)" \
     tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_ghosts.py tests/test_records.py \
