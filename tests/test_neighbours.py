@@ -162,17 +162,22 @@ def _general(solver):
                                     ("delta", "none", "quadratic", "consistent")])
 def test_one_material_loops_give_the_general_rates(device, scheme):
     """A model of one material gets pair loops that read no material at a neighbour
-    (`LoopBuild.one_material`); their rates equal those of the general loops, which read each
-    neighbour's material index and constants, ghosts of a no-slip wall included. The variants cover
-    every use of a neighbour's material: its wave speeds (Riemann-sigma), its EOS (Riemann-p's MUSCL
-    on p), the own-body factor of eq. 45 and the consistent sums of one material."""
+    (`LoopBuild.one_material`, on CUDA); their rates equal those of the general loops, which read each
+    neighbour's material index and constants, ghosts of a no-slip wall included, in a stressed state.
+    The variants cover every use of a neighbour's material: its wave speeds (Riemann-sigma's and
+    Riemann-p's interface states of one material, `riemann.solve_stress_one`, `solve_pressure_one`), its
+    EOS (Riemann-p's MUSCL on p), the own-body factor of eq. 45 and the consistent sums of one material."""
     dx = 0.01
     x = lattice(12, 8, dx) + np.random.default_rng(3).uniform(-0.1, 0.1, (96, 2)) * dx
     model = block_model(x, dx, device, walls=[Wall(point=(0.0, 0.0), normal=(0.0, 1.0), no_slip=True)],
                         ghost_capacity=12 * 4)
-    state = model.state(v=np.random.default_rng(4).normal(0.0, 0.1, x.shape))
+    rng = np.random.default_rng(4)
+    state = model.state(v=rng.normal(0.0, 0.1, x.shape), rho=STEEL.density * (1.0 + 1e-3 * rng.normal(size=len(x))))
+    a = rng.normal(0.0, 1e7, (model.n_total, 2, 2))
+    state.S.assign((0.5 * (a + a.transpose(0, 2, 1))).astype(np.float32))  # stressed, unequal densities and pressures
     one = Solver(model, get_scheme(*scheme))
-    assert one.build.one_material
+    assert one.build.one_material == wp.get_device(device).is_cuda  # the CPU keeps the general loops
+    one.build = dataclasses.replace(one.build, one_material=True)
     ref = _rates(_general(Solver(model, get_scheme(*scheme))), state)
     got = _rates(one, state)
     assert int(one.ghosts.count.numpy()[0]) >= 12

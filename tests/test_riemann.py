@@ -6,7 +6,8 @@ import warp as wp
 
 from helpers import STEEL, block_model, lattice
 from warpsph.fields import mat42
-from warpsph.riemann import muscl_pair, muscl_pair_vec2, muscl_pair_vec4, solve_pressure, solve_stress
+from warpsph.riemann import (muscl_pair, muscl_pair_vec2, muscl_pair_vec4, solve_pressure, solve_pressure_one, solve_stress,
+                             solve_stress_one)
 from warpsph.schemes import MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_SCHEMES, get_scheme
 from warpsph.solver import Solver
 
@@ -99,6 +100,46 @@ def test_equal_states_give_the_mean_and_swap_mirrors(device):
     assert np.allclose(b_p[:, 0], -a_p[:, 0], rtol=1e-4, atol=1e-5)
     assert np.allclose(b_p[:, 1], a_p[:, 1], rtol=1e-4, atol=1e2)
     assert np.allclose(b_s[:, 1:], -a_s[:, 1:], rtol=1e-4, atol=1e2)
+
+
+@wp.kernel
+def _solve_one(e: wp.array(dtype=wp.vec2), vL: wp.array(dtype=wp.vec2), sL: wp.array(dtype=wp.mat22),
+               rhoL: wp.array(dtype=float), vR: wp.array(dtype=wp.vec2), sR: wp.array(dtype=wp.mat22),
+               rhoR: wp.array(dtype=float), c: wp.vec3, out_p: wp.array(dtype=wp.vec2), out_s: wp.array(dtype=wp.vec3)):
+    k = wp.tid()
+    ek = e[k]
+    pL = -wp.dot(ek, sL[k] * ek)
+    pR = -wp.dot(ek, sR[k] * ek)
+    out_p[k] = solve_pressure_one(wp.dot(vL[k], ek), pL, rhoL[k], wp.dot(vR[k], ek), pR, rhoR[k], c[0], 1.0 / c[0])
+    out_s[k] = solve_stress_one(ek, vL[k], sL[k], rhoL[k], vR[k], sR[k], rhoR[k], c[0], 1.0 / c[0], c[1])
+
+
+@pytest.mark.parametrize("ct", [3200.0, 0.0])
+def test_one_material_interface_states_are_exact(device, ct):
+    """Both sides of one material (Z = rho c, unequal densities): the solves with the wave speeds divided
+    out give the exact interface state, Riemann-p's with c = cl; a fluid (ct = 0) the mean shear traction."""
+    rng = np.random.default_rng(11)
+    n, cl = 64, 5900.0
+    e, vL, sL, _, vR, sR, _ = _random_states(n, rng)
+    rhoL, rhoR = rng.uniform(7000.0, 8600.0, n), rng.uniform(7000.0, 8600.0, n)
+    arr = lambda a, t: wp.array(np.asarray(a, np.float32), dtype=t, device=device)  # noqa: E731
+    op = wp.zeros(n, dtype=wp.vec2, device=device)
+    os_ = wp.zeros(n, dtype=wp.vec3, device=device)
+    wp.launch(_solve_one, dim=n, inputs=[arr(e, wp.vec2), arr(vL, wp.vec2), arr(sL, wp.mat22), arr(rhoL, float),
+                                          arr(vR, wp.vec2), arr(sR, wp.mat22), arr(rhoR, float), wp.vec3(cl, ct, 0.0),
+                                          op, os_], device=device)
+    op, os_ = op.numpy().astype(np.float64), os_.numpy().astype(np.float64)
+    t = np.stack([-e[:, 1], e[:, 0]], 1)
+    for k in range(n):
+        tL, tR = sL[k] @ e[k], sR[k] @ e[k]
+        un, sn = exact(vL[k] @ e[k], tL @ e[k], rhoL[k] * cl, vR[k] @ e[k], tR @ e[k], rhoR[k] * cl)
+        if ct > 0.0:
+            _, ss = exact(vL[k] @ t[k], tL @ t[k], rhoL[k] * ct, vR[k] @ t[k], tR @ t[k], rhoR[k] * ct)
+        else:
+            ss = 0.5 * (tL + tR) @ t[k]
+        assert np.allclose(op[k], [un, -sn], rtol=1e-4, atol=1e-3 * max(1, abs(sn) * 1e-6))
+        assert np.isclose(os_[k, 0], un, rtol=1e-4, atol=1e-5)
+        assert np.allclose(os_[k, 1:], sn * e[k] + ss * t[k], rtol=1e-4, atol=1e2)
 
 
 def test_two_bars_meeting_compress(device):

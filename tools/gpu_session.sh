@@ -16,8 +16,8 @@
 #                                  (H/dx 6) fresh and step_start as whole runs
 #   tools/gpu_session.sh item19    under 9.5 minutes: PERFORMANCE items 18 to 23 on a GPU: now and bench_head/ (git archive
 #                                  of 020a5ae, before item 18) at H/dx 20 (8 lanes) and 1 M (one lane), fresh and
-#                                  step_start; now at 1 M with step_start, exact and fast math, and register caps 80 and 72
-#                                  for riemann_sigma+test1; each pass alone at 1 M (tools/pass_times.py --general: the
+#                                  step_start; now at 1 M with step_start, exact and fast math, and register caps 72 and 64
+#                                  for riemann_sigma+test1; each pass alone at 1 M (tools/pass_times.py --both: the
 #                                  general loops beside the one-material ones); then the CUDA pair-loop tests
 #   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40, 4 to 16 with
 #                                  register caps 168 and 128; at 1 M exact and fast math, caps none, 168, 128;
@@ -107,10 +107,10 @@ item19)
   M="--beam --sizes 1000000 --midpoint-gradients step_start --math exact fast"
   timeout 70 $B $M --schemes delta riemann_sigma+test1 --budget-s 55 --json "$OUT/bench_item19_again.json" 2>&1 \
     | tee "$OUT/bench_item19_again.txt"
-  timeout 70 $B $M --schemes riemann_sigma+test1 --max-registers 80 72 --budget-s 55 \
-    --json "$OUT/bench_item19_caps.json" 2>&1 | tee "$OUT/bench_item19_caps.txt"  # 24 and 28 warps/SM, with spills
-  # each pass alone at 1 M, the general loops beside the one-material ones (item 23)
-  timeout 80 python3 tools/pass_times.py --device cuda:0 --size 1000000 --reps 50 --general \
+  timeout 70 $B $M --schemes riemann_sigma+test1 --max-registers 72 64 --budget-s 55 \
+    --json "$OUT/bench_item19_caps.json" 2>&1 | tee "$OUT/bench_item19_caps.txt"  # 28 and 32 warps/SM, with spills
+  # each pass alone at 1 M, the one-material loops beside the general ones (item 23)
+  timeout 80 python3 tools/pass_times.py --device cuda:0 --size 1000000 --reps 50 --both \
     --variants delta riemann_sigma+test1 riemann_p+pu --json "$OUT/pass_times.json" 2>&1 | tee "$OUT/pass_times.txt"
   WARPSPH_TEST_DEVICES=cuda:0 timeout 90 python3 -m pytest -q --tb=short \
     -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused or muscl or ghost or views or material)" \

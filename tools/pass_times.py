@@ -6,8 +6,8 @@
 Each pass is launched ``--reps`` times at the state `bench.block_solver` leaves (two steps in, list
 built); the row is the fastest launch, synchronised, in ms and in ns per particle. The minimum is
 what to compare between two checkouts on a machine whose speed wanders (a shared CPU): slow launches
-are interference, never the code. ``--general`` adds a row of the loops a model of several materials
-gets (the block has one; `LoopBuild.one_material`), its launches interleaved with the Solver's. Run each checkout alternately (``cd <archive> && PYTHONPATH=$PWD
+are interference, never the code. ``--both`` times the one-material loops (the block has one material;
+`LoopBuild.one_material`, the Solver's choice on CUDA) and the general loops, launches interleaved. Run each checkout alternately (``cd <archive> && PYTHONPATH=$PWD
 python tools/pass_times.py ...``). On CUDA the launches are direct (no graph), so the times include a
 launch's few microseconds; `bench.py --profile` has the device time of every kernel in a step.
 """
@@ -32,9 +32,9 @@ from warpsph.interactions import launch_rates  # noqa: E402
 from warpsph.renormalisation import launch_renormalise  # noqa: E402
 
 
-def pass_times(label: str, size: int, device, reps: int, general: bool = False) -> list[dict]:
-    """One row of the passes as the Solver builds them; ``general``: and one of the loops a model of
-    several materials gets (`LoopBuild.one_material` off), their launches interleaved with the first's."""
+def pass_times(label: str, size: int, device, reps: int, both: bool = False) -> list[dict]:
+    """One row of the passes as the Solver builds them; ``both``: instead, one row of the one-material
+    loops and one of the general loops (`LoopBuild.one_material` on and off), launches interleaved."""
     model = bench.block_model(size, device)
     solver, a, _ = bench.block_solver(model, label)
     m, nb, f = solver.model, solver.neighbours, solver.fields(a)
@@ -42,8 +42,9 @@ def pass_times(label: str, size: int, device, reps: int, general: bool = False) 
     # checkouts before docs/PERFORMANCE.md item 22 have no gradient record (the tool times those too)
     record = (solver.scratch.record,) if hasattr(solver.scratch, "record") else ()
     builds = {"solver": solver.build}
-    if general:
-        builds["general"] = dataclasses.replace(solver.build, one_material=False)
+    if both:
+        builds = {"one": dataclasses.replace(solver.build, one_material=True),
+                  "general": dataclasses.replace(solver.build, one_material=False)}
     best = {}
     for rep in range(reps + 1):  # the first round compiles and loads: not timed
         for loops, build in builds.items():
@@ -73,8 +74,8 @@ def main(argv=None):
     p.add_argument("--size", type=int, default=20000, help="particles in the block (default 20 000)")
     p.add_argument("--variants", nargs="+", default=["delta", "riemann_sigma+test1", "riemann_p+pu"])
     p.add_argument("--reps", type=int, default=40, help="launches per pass; the fastest is kept (default 40)")
-    p.add_argument("--general", action="store_true",
-                   help="also time the loops of a model of several materials (LoopBuild.one_material off), interleaved")
+    p.add_argument("--both", action="store_true", help="time the one-material and the general loops "
+                   "(LoopBuild.one_material on and off; the block has one material), launches interleaved")
     p.add_argument("--json", help="also write the rows here")
     args = p.parse_args(argv)
     if args.reps < 1 or args.size < 4:
@@ -87,7 +88,7 @@ def main(argv=None):
           f"{'rates ns/p':>11s}")
     rows = []
     for label in args.variants:
-        for r in pass_times(label, args.size, device, args.reps, args.general):
+        for r in pass_times(label, args.size, device, args.reps, args.both):
             rows.append(r)
             print(f"{label:34s} {r['loops']:8s} {r['n_particles']:8d} {r['renorm_ms']:10.3f} {r['rates_ms']:9.3f} "
                   f"{r['renorm_ns_per_particle']:12.2f} {r['rates_ns_per_particle']:11.2f}", flush=True)

@@ -79,7 +79,7 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
     state (`Solver`, ``midpoint_gradients = "step_start"``)."""
     _, F = smoothing_funcs(dim)
     advance = advance_func(scheme.stress_pressure)
-    flux = scheme.flux
+    flux = scheme.flux(build.one_material)
     read = scheme.reader(build.one_material)
     faces = scheme.grad_v_from_faces
     consistent = scheme.consistent

@@ -31,10 +31,12 @@ class MaterialProps:
     rho0: float  #: reference density [kg/m^3]
     c0: float  #: equation-of-state sound speed, p = c0^2 (rho - rho0) [m/s]
     inv_c0_sq: float  #: 1 / c0^2 [s^2/m^2], so that a pair loop's inverse EOS takes no division
+    inv_c0: float  #: 1 / c0 [s/m] (Riemann-p's interface state of one material, `riemann.solve_pressure_one`)
     bulk: float  #: bulk modulus K = lambda + 2G/3 [Pa]
     shear: float  #: shear modulus G [Pa]
     cl: float  #: longitudinal wave speed sqrt((lambda + 2G)/rho0) [m/s]
     ct: float  #: transverse wave speed sqrt(G/rho0) [m/s]
+    inv_cl: float  #: 1 / cl [s/m] (Riemann-sigma's interface state of one material, `riemann.solve_stress_one`)
     fluid: int  #: 1 for an inviscid fluid (sigma = -p I), 0 for an elastic solid
 
 
@@ -103,8 +105,9 @@ class Material:
     def props(self) -> MaterialProps:
         m = MaterialProps()
         m.rho0, m.c0, m.bulk, m.shear = self.density, self.c0, self.bulk, self.shear
-        m.inv_c0_sq = 1.0 / (self.c0 * self.c0)
+        m.inv_c0_sq, m.inv_c0 = 1.0 / (self.c0 * self.c0), 1.0 / self.c0
         m.cl, m.ct, m.fluid = self.cl, self.ct, int(self.fluid)
+        m.inv_cl = 1.0 / self.cl
         return m
 
 

@@ -169,10 +169,12 @@ class LoopBuild:
     the registers per thread (CUDA ``__maxnreg__``; fewer registers let more warps share a
     multiprocessor, at the price of spills). The last two are ignored on the CPU.
 
-    ``one_material``: the model has a single material (`Solver` sets it from the model, not the
+    ``one_material``: the model has a single material (`Solver` sets it from the model on CUDA, not the
     user). The loops then take a neighbour's material constants to be the particle's own and every
     neighbour to be of its body, and read neither at j: the material index and the dependent load of
-    its constants leave each neighbour's chain (docs/PERFORMANCE.md item 23).
+    its constants leave each neighbour's chain, and the Riemann solves divide the wave speeds out
+    (docs/PERFORMANCE.md item 23). On the CPU the Solver keeps the general loops: LLVM's code for
+    riemann_sigma+test1's one-material rates pass measured 16 % slower.
     """
 
     lanes: int = 1

@@ -83,6 +83,41 @@ def solve_stress(e: wp.vec2, vL: wp.vec2, sigL: wp.mat22, ZlL: float, ZtL: float
 
 
 @wp.func
+def solve_pressure_one(uL: float, pL: float, rhoL: float, uR: float, pR: float, rhoR: float, c: float,
+                       inv_c: float) -> wp.vec2:
+    """`solve_pressure` for two sides of one material, Z = rho c (``inv_c`` = 1 / c): the same (U*N, p*)
+    with c divided out of both formulas, through one reciprocal of rho_L + rho_R."""
+    inv = 1.0 / (rhoL + rhoR)
+    return wp.vec2((rhoL * uL + rhoR * uR + (pL - pR) * inv_c) * inv,
+                   (rhoR * pL + rhoL * pR - c * (rhoL * rhoR) * (uR - uL)) * inv)
+
+
+@wp.func
+def solve_stress_one(e: wp.vec2, vL: wp.vec2, sigL: wp.mat22, rhoL: float, vR: wp.vec2, sigR: wp.mat22, rhoR: float,
+                     cl: float, inv_cl: float, ct: float) -> wp.vec3:
+    """`solve_stress` for two sides of one material, Zl = rho cl and Zt = rho ct (``inv_cl`` = 1 / cl):
+    the same (U*N, traction_x, traction_y) with the wave speeds divided out, through one reciprocal of
+    rho_L + rho_R; a fluid (ct = 0) takes the mean shear traction, as `solve_stress` does."""
+    t = wp.vec2(-e[1], e[0])
+    tL = sigL * e
+    tR = sigR * e
+    inv = 1.0 / (rhoL + rhoR)
+    rr = rhoL * rhoR
+    uL = wp.dot(vL, e)
+    uR = wp.dot(vR, e)
+    sL = wp.dot(tL, e)
+    sR = wp.dot(tR, e)
+    u_star = (rhoL * uL + rhoR * uR + (sR - sL) * inv_cl) * inv
+    s_star = (rhoR * sL + rhoL * sR + cl * rr * (uR - uL)) * inv
+    qL = wp.dot(tL, t)
+    qR = wp.dot(tR, t)
+    s_shear = (rhoR * qL + rhoL * qR + ct * rr * (wp.dot(vR, t) - wp.dot(vL, t))) * inv
+    sS = wp.where(ct > 0.0, s_shear, 0.5 * (qL + qR))
+    tr = s_star * e + sS * t
+    return wp.vec3(u_star, tr[0], tr[1])
+
+
+@wp.func
 def muscl_pair(phi_i: float, s_i: float, phi_j: float, s_j: float) -> wp.vec2:
     """Eq. 46-48 on both sides of the pair (i, j): (phi_L, phi_R) = (phi_i + minmod(s_i, phi_j - phi_i),
     phi_j + minmod(-s_j, phi_i - phi_j)), with the slopes s_i = grad phi_i . d and s_j = grad phi_j . d

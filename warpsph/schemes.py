@@ -25,7 +25,8 @@ from .fields import GradientRecord, PairFlux, PairParams, Particle, particle_rea
 from .renormalisation import own_weight
 from .momentum import (artificial_viscosity, central_stress_force, consistent_stress_force, interface_pressure_force,
                        interface_traction_force)
-from .riemann import muscl_pair, muscl_pair_vec2, muscl_pair_vec4, solve_pressure, solve_stress
+from .riemann import (muscl_pair, muscl_pair_vec2, muscl_pair_vec4, solve_pressure, solve_pressure_one, solve_stress,
+                      solve_stress_one)
 from .stress import cauchy, eos_density, sigma4
 
 MUSCL_OPTIONS = {
@@ -58,7 +59,8 @@ def variant_label(scheme: str, muscl: str = "none", gradient: str = "linear", mo
 class Scheme:
     name: str
     muscl: str
-    flux: object  # wp.func
+    #: ``make_flux(one_material) -> wp.func``: the pair flux, built for a model of one material or of several
+    make_flux: object
     need_grad_rho: bool
     need_grad_p: bool
     need_grad_sigma: bool
@@ -67,6 +69,11 @@ class Scheme:
     gradient: str = "linear"  #: renormalised gradient fit: "linear" (eq. 19-20) or "quadratic"
     momentum: str = "paper"  #: "paper" sums or the "consistent" (energy-conserving) central part
     record: GradientRecord = GradientRecord()  #: the renormalisation outputs ``flux`` reads of a neighbour
+
+    def flux(self, one_material: bool = False):
+        """wp.func (a, b, x_ji, r, inv_r, gW, Vj, prm) -> PairFlux (module docstring; ``one_material``: see
+        `neighbours.LoopBuild`)."""
+        return self.make_flux(one_material)
 
     def reader(self, one_material: bool = False):
         """wp.func (k, rec, constants, materials, grads) -> Particle: what ``flux`` reads
@@ -103,7 +110,10 @@ def _pair_weights(quadratic: bool):
     return weights
 
 
-def _central_flux(diffusive: bool, consistent: bool, quadratic: bool):
+@functools.cache
+def _central_flux(diffusive: bool, consistent: bool, quadratic: bool, one_material: bool = False):
+    """The central (plain, delta) flux; it reads the particle's own material only, so ``one_material``
+    changes nothing in it (the reader folds the material comparison)."""
     pair_weights = _pair_weights(quadratic)
 
     @wp.func
@@ -128,7 +138,10 @@ def _central_flux(diffusive: bool, consistent: bool, quadratic: bool):
     return flux
 
 
-def _riemann_p_flux(muscl: str, consistent: bool, quadratic: bool):
+@functools.cache
+def _riemann_p_flux(muscl: str, consistent: bool, quadratic: bool, one_material: bool = False):
+    """The Riemann-p flux; ``one_material`` (`neighbours.LoopBuild`): the interface state of one material
+    (`riemann.solve_pressure_one`)."""
     pair_weights = _pair_weights(quadratic)
 
     pu = muscl == "pu"
@@ -155,7 +168,10 @@ def _riemann_p_flux(muscl: str, consistent: bool, quadratic: bool):
             vR = vv[1]
             rhoL = eos_density(pL, mi)
             rhoR = eos_density(pR, mj)
-        star = solve_pressure(wp.dot(vL, e), pL, rhoL * mi.c0, wp.dot(vR, e), pR, rhoR * mj.c0)
+        if wp.static(one_material):
+            star = solve_pressure_one(wp.dot(vL, e), pL, rhoL, wp.dot(vR, e), pR, rhoR, mi.c0, mi.inv_c0)
+        else:
+            star = solve_pressure(wp.dot(vL, e), pL, rhoL * mi.c0, wp.dot(vR, e), pR, rhoR * mj.c0)
         vbar = 0.5 * (a.v + b.v)
         out = PairFlux()
         out.face_dv = (star[0] - wp.dot(vbar, e)) * e
@@ -174,7 +190,11 @@ def _riemann_p_flux(muscl: str, consistent: bool, quadratic: bool):
     return flux
 
 
-def _riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool):
+@functools.cache
+def _riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool, one_material: bool = False):
+    """The Riemann-sigma flux; ``one_material`` (`neighbours.LoopBuild`): the interface state of one
+    material (`riemann.solve_stress_one`), whose wave speeds divide out (10 registers fewer in
+    riemann_sigma+test1's rates pass: docs/PERFORMANCE.md item 23)."""
     pair_weights = _pair_weights(quadratic)
 
     test1 = muscl == "test1"
@@ -208,8 +228,12 @@ def _riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool):
             sL, sR = muscl_pair_vec4(sL, a.grad_sigma, sR, b.grad_sigma, d, wp.static(diag))
             rhoL = eos_density((sL[0] + sL[1] + sL[3]) * (-1.0 / 3.0), mi)  # a product: x / 3 is a division
             rhoR = eos_density((sR[0] + sR[1] + sR[3]) * (-1.0 / 3.0), mj)
-        star = solve_stress(e, vL, wp.mat22(sL[0], sL[2], sL[2], sL[1]), rhoL * mi.cl, rhoL * mi.ct,
-                            vR, wp.mat22(sR[0], sR[2], sR[2], sR[1]), rhoR * mj.cl, rhoR * mj.ct)
+        sigL = wp.mat22(sL[0], sL[2], sL[2], sL[1])
+        sigR = wp.mat22(sR[0], sR[2], sR[2], sR[1])
+        if wp.static(one_material):
+            star = solve_stress_one(e, vL, sigL, rhoL, vR, sigR, rhoR, mi.cl, mi.inv_cl, mi.ct)
+        else:
+            star = solve_stress(e, vL, sigL, rhoL * mi.cl, rhoL * mi.ct, vR, sigR, rhoR * mj.cl, rhoR * mj.ct)
         vbar = 0.5 * (a.v + b.v)
         traction = wp.vec2(star[1], star[2])
         out = PairFlux()
@@ -254,10 +278,10 @@ def get_scheme(name: str, muscl: str = "none", gradient: str = "linear", momentu
              "grad_v_slope": slopes, "grad_sigma": name == "riemann_sigma" and muscl != "none"}
     record = GradientRecord(tuple(field for field, on in reads.items() if on))
     if name in ("plain", "delta"):
-        return Scheme(name, muscl, _central_flux(name == "delta", c, q), name == "delta", False, False, False, False,
+        return Scheme(name, muscl, functools.partial(_central_flux, name == "delta", c, q), name == "delta", False, False, False, False,
                       gradient, momentum, record)
     if name == "riemann_p":
-        return Scheme(name, muscl, _riemann_p_flux(muscl, c, q), False, muscl == "pu", False, False, False,
+        return Scheme(name, muscl, functools.partial(_riemann_p_flux, muscl, c, q), False, muscl == "pu", False, False, False,
                       gradient, momentum, record)
-    return Scheme(name, muscl, _riemann_sigma_flux(muscl, c, q), muscl == "test1", False, muscl != "none", True, True,
+    return Scheme(name, muscl, functools.partial(_riemann_sigma_flux, muscl, c, q), muscl == "test1", False, muscl != "none", True, True,
                   gradient, momentum, record)

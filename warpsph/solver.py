@@ -131,8 +131,9 @@ class Solver:
         if lanes is None:
             lanes = default_lanes(d, model.n_real)
         #: how the pair loops are built: lanes (threads per particle), fast math, register cap (ValueError if
-        #: bad), and whether the model has one material (the loops then read no material at j)
-        self.build = LoopBuild(int(lanes), bool(fast_math), max_registers, len(model.material_list) == 1)
+        #: bad), and on CUDA whether the model has one material (the loops then read no material at j; on the
+        #: CPU they measured slower for riemann_sigma+test1: docs/PERFORMANCE.md item 23)
+        self.build = LoopBuild(int(lanes), bool(fast_math), max_registers, len(model.material_list) == 1 and d.is_cuda)
         if not d.is_cuda and not wp.config.enable_cpu_blocks:  # a CPU block is one thread: it would do every lane's work
             self.build = dataclasses.replace(self.build, lanes=1)
         self.neighbours = nb = Neighbours(model.n_total, model.n_real, model.h, lo, hi, d, skin,
