@@ -1,14 +1,7 @@
 #!/usr/bin/env bash
 # GPU session on the lent machine (see README, "GPU"), in phases that each fit one call:
-#   tools/gpu_session.sh essential one call for a scarce machine: mini, every CUDA test, then the delta
-#                                  [quadratic, consistent] accuracy row at H/dx 40 (what $OUT holds comes back on a
-#                                  timeout)
-#   tools/gpu_session.sh mini      the quick rows at H/dx 20 and 1 M only
-#   tools/gpu_session.sh minimal   under 3 minutes: the CUDA lanes tests, then the beam with 8 and 32 lanes
 #   tools/gpu_session.sh scarce    under 4 minutes: the CUDA lanes tests (kernels compiled in parallel first), the
 #                                  beam (lanes 1, 8, 32) and the 1 M block, register caps none and 128
-#   tools/gpu_session.sh tiny      under 4 minutes: the CUDA cooperative tests, the beam with 4, 8 and 32 lanes
-#   tools/gpu_session.sh brief     under 5 minutes: the CUDA lanes tests, then the beam with 1, 4, 8 and 32 lanes
 #   tools/gpu_session.sh first     under 7 minutes: the CUDA lanes tests, the beam with every lane count (1 to 32),
 #                                  the 1 M block with register caps none and 128
 #   tools/gpu_session.sh open      under 6 minutes: what the H100 rows of 2026-12-15 left open: lanes 1 to 32 at
@@ -18,25 +11,18 @@
 #                                  of 020a5ae, before item 18) at H/dx 20 (8 lanes) and 1 M (one lane), fresh and
 #                                  step_start; now at 1 M with step_start, exact and fast math, and register caps 72 and 64
 #                                  for riemann_sigma+test1; each pass alone at 1 M (tools/pass_times.py --both: the
-#                                  general loops beside the one-material ones); then the CUDA pair-loop tests
+#                                  one-material loops beside the general ones); then the CUDA pair-loop tests
 #   tools/gpu_session.sh lanes     threads per particle 1 to 32 on the beam at H/dx 20 and 40, 4 to 16 with
 #                                  register caps 168 and 128; at 1 M exact and fast math, caps none, 168, 128;
 #                                  with bench_head/ (an earlier checkout, git-excluded) its rows first
 #   tools/gpu_session.sh ncu       Nsight Compute sections of the two pair loops (riemann_sigma+test1, 1 M block,
 #                                  one thread per particle; the beam with 8 lanes), and their registers
 #   tools/gpu_session.sh order     lattice against Z-order (solver.particle_order = "morton") at H/dx 20 and 1 M
-#   tools/gpu_session.sh quick     beam H/dx 20, 40 and the 1 M block, delta and Riemann-sigma + test1, lanes 1
-#                                  and 32, the same rows for bench_old/, then the CUDA neighbour tests
-#                                  (bench_old/: `mkdir bench_old && git archive 6c28e00 warpsph tools cases |
-#                                  tar -x -C bench_old`, the hash-grid step, git-excluded, carried with `carry`)
 #   tools/gpu_session.sh tests     CUDA-parametrised tests
 #   tools/gpu_session.sh bench     issue-7 benchmark: the skin list with lanes 1 and 32, every variant at 1 M
 #                                  and 4 M, rebuild-every-evaluation and random-order rows; with bench_old/
 #                                  (a copy of an older checkout) the same rows for it
-#   tools/gpu_session.sh one       under 10 minutes, for a single call: item19short, then fastacc at H/dx 20 for delta
-#                                  and riemann_sigma+test1
-#   tools/gpu_session.sh item19min    under 2.5 minutes: item19short's rows at a shorter budget, no tests
-#   tools/gpu_session.sh item19short  under 5 minutes: item19 without bench_now/ and the fast-math rows
+#   tools/gpu_session.sh item19short  under 5 minutes: item19 without the fast-math, register-cap and pass rows
 #   tools/gpu_session.sh fastacc   under 9 minutes: beam accuracy rows (ghost clamp, H/dx $RES, default 20) with exact
 #                                  and fast math (solver.fast_math), delta, riemann_sigma+test1 and riemann_p+pu
 #   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
@@ -48,35 +34,12 @@ export PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 B="python3 tools/bench.py --device cuda:0 --target-s 0.3"
 case "${1:-tests}" in
-essential)
-  bash "$0" mini
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 240 python3 -m pytest -q --tb=short -k cuda tests 2>&1 \
-    | grep -E "^E |passed|failed|rror" | head -40 | tee "$OUT/pytest_cuda.txt"
-  VARIANTS="delta:quadratic,consistent" bash "$0" accuracy ;;
-minimal)
-  timeout 70 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 60 python3 -m pytest -q --tb=short -k "cuda and (cooperative or register_cap)" \
-    tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda_lanes.txt"
-  timeout 50 $B --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 32 --budget-s 40 \
-    --json "$OUT/bench_minimal.json" 2>&1 | tee "$OUT/bench_minimal.txt" ;;
 scarce)
   timeout 70 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
   WARPSPH_TEST_DEVICES=cuda:0 timeout 60 python3 -m pytest -q --tb=short -k "cuda and (cooperative or register_cap)" \
     tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda_lanes.txt"
   timeout 110 $B --beam 20 --sizes 1000000 --schemes riemann_sigma+test1 delta --lanes 1 8 32 --block-lanes 1 \
     --max-registers 0 128 --budget-s 95 --json "$OUT/bench_scarce.json" 2>&1 | tee "$OUT/bench_scarce.txt" ;;
-tiny)
-  timeout 60 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 40 python3 -m pytest -q --tb=short -k "cuda and cooperative" \
-    tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda_lanes.txt"
-  timeout 100 $B --beam 20 --sizes --schemes delta riemann_sigma+test1 --lanes 4 8 32 --budget-s 80 \
-    --json "$OUT/bench_tiny.json" 2>&1 | tee "$OUT/bench_tiny.txt" ;;
-brief)
-  timeout 70 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 60 python3 -m pytest -q --tb=short -k "cuda and (cooperative or step_start)" \
-    tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda_lanes.txt"
-  timeout 140 $B --beam 20 --sizes --schemes riemann_sigma+test1 delta --lanes 1 4 8 32 --budget-s 120 --profile \
-    --json "$OUT/bench_brief.json" 2>&1 | tee "$OUT/bench_brief.txt" ;;
 first)
   timeout 70 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
   WARPSPH_TEST_DEVICES=cuda:0 timeout 60 python3 -m pytest -q --tb=short -k "cuda and (cooperative or register_cap or step_start)" \
@@ -145,22 +108,6 @@ ncu)
 order)
   $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --orders lattice morton --budget-s 60 \
     --json "$OUT/bench_order.json" 2>&1 | tee "$OUT/bench_order.txt" ;;
-mini)
-  $B --beam 20 --schemes delta riemann_sigma+test1 --lanes 1 32 --sizes 1000000 --budget-s 110 --profile \
-    --json "$OUT/bench_mini.json" 2>&1 | tee "$OUT/bench_mini.txt"
-  if [ -d bench_old ]; then
-    (cd bench_old && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 \
-      --budget-s 40 --json "$OUT/bench_old.json" 2>&1 | tee "$OUT/bench_old.txt")
-  fi ;;
-quick)
-  $B --beam 20 40 --schemes delta riemann_sigma+test1 --lanes 1 32 --sizes 1000000 --budget-s 200 --profile \
-    --json "$OUT/bench_quick.json" 2>&1 | tee "$OUT/bench_quick.txt"
-  if [ -d bench_old ]; then
-    (cd bench_old && PYTHONPATH=/tmp/site:$PWD $B --beam 20 40 --sizes 1000000 --schemes delta riemann_sigma+test1 \
-      --budget-s 60 --json "$OUT/bench_old.json" 2>&1 | tee "$OUT/bench_old.txt")
-  fi
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 120 python3 -m pytest -q -k cuda tests/test_neighbours.py 2>&1 | tail -5 \
-    | tee "$OUT/pytest_cuda_neighbours.txt" ;;
 tests)
   WARPSPH_TEST_DEVICES=cuda:0 timeout ${TESTS_S:-400} python3 -m pytest -q --tb=short -k cuda tests 2>&1 \
     | grep -E "^E |passed|failed|rror|^FAILED" | head -60 | tee "$OUT/pytest_cuda.txt" ;;
@@ -174,18 +121,6 @@ bench)
     (cd bench_old && PYTHONPATH=/tmp/site:$PWD $B --beam 20 --sizes 10000 1000000 --schemes delta riemann_sigma+test1 \
       --budget-s 60 --json "$OUT/bench_old.json" 2>&1 | tee "$OUT/bench_old.txt")
   fi ;;
-one)
-  bash "$0" item19short
-  for m in exact fast; do
-    timeout 140 python3 tools/beam_accuracy.py --device cuda:0 --clamp ghosts --resolutions 20 --math $m \
-      --variants delta riemann_sigma+test1 --table "$OUT/beam_accuracy_math.jsonl" --runs /tmp/accuracy_runs 2>&1 \
-      | tee -a "$OUT/beam_accuracy_math.txt"
-  done ;;
-item19min)
-  A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1 --midpoint-gradients fresh step_start"
-  timeout 60 $B $A --budget-s 40 --json "$OUT/bench_item19.json" 2>&1 | tee "$OUT/bench_item19.txt"
-  [ -d bench_head ] && (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 60 $B $A --budget-s 40 \
-    --json "$OUT/bench_item19_bench_head.json" 2>&1 | tee "$OUT/bench_item19_bench_head.txt") ;;
 item19short)
   A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1 --midpoint-gradients fresh step_start"
   timeout 80 $B $A --budget-s 60 --json "$OUT/bench_item19.json" 2>&1 | tee "$OUT/bench_item19.txt"
