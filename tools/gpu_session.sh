@@ -22,7 +22,7 @@
 #   tools/gpu_session.sh bench     issue-7 benchmark: the skin list with lanes 1 and 32, every variant at 1 M
 #                                  and 4 M, rebuild-every-evaluation and random-order rows; with bench_old/
 #                                  (a copy of an older checkout) the same rows for it
-#   tools/gpu_session.sh item19short  under 5 minutes: item19 without the fast-math, register-cap and pass rows
+#   tools/gpu_session.sh item19short  about 5 minutes: item19 without the fast-math and register-cap rows
 #   tools/gpu_session.sh fastacc   under 9 minutes: beam accuracy rows (ghost clamp, H/dx $RES, default 20) with exact
 #                                  and fast math (solver.fast_math), delta, riemann_sigma+test1 and riemann_p+pu
 #   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
@@ -126,7 +126,9 @@ item19short)
   timeout 80 $B $A --budget-s 60 --json "$OUT/bench_item19.json" 2>&1 | tee "$OUT/bench_item19.txt"
   [ -d bench_head ] && (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 80 $B $A --budget-s 60 \
     --json "$OUT/bench_item19_bench_head.json" 2>&1 | tee "$OUT/bench_item19_bench_head.txt")
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 100 python3 -m pytest -q --tb=short \
+  timeout 60 python3 tools/pass_times.py --device cuda:0 --size 1000000 --reps 30 --both \
+    --variants riemann_sigma+test1 delta --json "$OUT/pass_times.json" 2>&1 | tee "$OUT/pass_times.txt"
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 80 python3 -m pytest -q --tb=short \
     -k "cuda and (cooperative or step_start or graph or fused or muscl or fluid or views or material)" \
     tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_records.py 2>&1 \
     | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
