@@ -22,7 +22,7 @@
 #   tools/gpu_session.sh bench     issue-7 benchmark: the skin list with lanes 1 and 32, every variant at 1 M
 #                                  and 4 M, rebuild-every-evaluation and random-order rows; with bench_old/
 #                                  (a copy of an older checkout) the same rows for it
-#   tools/gpu_session.sh item23min    under 2.5 minutes: the 1 M block only, now and bench_head/, fresh and step_start,
+#   tools/gpu_session.sh item23min    under 3.5 minutes: the 1 M block only, now and bench_head/, fresh and step_start,
 #                                  and the one-material pass times of riemann_sigma+test1
 #   tools/gpu_session.sh item19short  about 5 minutes: item19 without the fast-math and register-cap rows
 #   tools/gpu_session.sh fastacc   under 9 minutes: beam accuracy rows (ghost clamp, H/dx $RES, default 20) with exact
@@ -125,10 +125,10 @@ bench)
   fi ;;
 item23min)
   A="--beam --sizes 1000000 --schemes riemann_sigma+test1 delta --midpoint-gradients fresh step_start"
-  timeout 55 $B $A --budget-s 35 --json "$OUT/bench_item23min.json" 2>&1 | tee "$OUT/bench_item23min.txt"
-  [ -d bench_head ] && (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 55 $B $A --budget-s 35 \
+  timeout 75 $B $A --budget-s 50 --json "$OUT/bench_item23min.json" 2>&1 | tee "$OUT/bench_item23min.txt"
+  [ -d bench_head ] && (cd bench_head && PYTHONPATH=/tmp/site:$PWD timeout 75 $B $A --budget-s 50 \
     --json "$OUT/bench_item23min_bench_head.json" 2>&1 | tee "$OUT/bench_item23min_bench_head.txt")
-  timeout 40 python3 tools/pass_times.py --device cuda:0 --size 1000000 --reps 20 --both --variants riemann_sigma+test1 \
+  timeout 50 python3 tools/pass_times.py --device cuda:0 --size 1000000 --reps 20 --both --variants riemann_sigma+test1 \
     --json "$OUT/pass_times.json" 2>&1 | tee "$OUT/pass_times.txt" ;;
 item19short)
   A="--beam 20 --sizes 1000000 --schemes delta riemann_sigma+test1 --lanes 8 --block-lanes 1 --midpoint-gradients fresh step_start"
