@@ -278,10 +278,10 @@ def get_scheme(name: str, muscl: str = "none", gradient: str = "linear", momentu
              "grad_v_slope": slopes, "grad_sigma": name == "riemann_sigma" and muscl != "none"}
     record = GradientRecord(tuple(field for field, on in reads.items() if on))
     if name in ("plain", "delta"):
-        return Scheme(name, muscl, functools.partial(_central_flux, name == "delta", c, q), name == "delta", False, False, False, False,
-                      gradient, momentum, record)
+        return Scheme(name, muscl, functools.partial(_central_flux, name == "delta", c, q), name == "delta", False,
+                      False, False, False, gradient, momentum, record)
     if name == "riemann_p":
-        return Scheme(name, muscl, functools.partial(_riemann_p_flux, muscl, c, q), False, muscl == "pu", False, False, False,
-                      gradient, momentum, record)
-    return Scheme(name, muscl, functools.partial(_riemann_sigma_flux, muscl, c, q), muscl == "test1", False, muscl != "none", True, True,
-                  gradient, momentum, record)
+        return Scheme(name, muscl, functools.partial(_riemann_p_flux, muscl, c, q), False, muscl == "pu", False,
+                      False, False, gradient, momentum, record)
+    return Scheme(name, muscl, functools.partial(_riemann_sigma_flux, muscl, c, q), muscl == "test1", False,
+                  muscl != "none", True, True, gradient, momentum, record)
