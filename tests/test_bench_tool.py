@@ -49,3 +49,19 @@ def test_floor_counts(bench):
     richer = bench.step_passes(get_scheme("riemann_sigma", "test1"), 30.0)
     assert sum(richer.values()) > sum(delta.values())
     assert bench.baseline_bytes(0.0) == 40 + 4 + 12 + 4 + 4
+
+
+def test_pass_times_both_loops(monkeypatch, tmp_path):
+    """tools/pass_times.py --both: one row of the one-material loops and one of the general loops per
+    variant, each pass timed (positive, finite), in the JSON it writes."""
+    monkeypatch.syspath_prepend(str(TOOLS))
+    import pass_times
+
+    out = tmp_path / "passes.json"
+    pass_times.main(["--device", "cpu", "--size", "300", "--reps", "2", "--both", "--variants", "riemann_p",
+                     "--json", str(out)])
+    rows = json.loads(out.read_text())["rows"]
+    assert [(r["variant"], r["loops"]) for r in rows] == [("riemann_p", "one"), ("riemann_p", "general")]
+    for r in rows:
+        for k in ("renorm_ms", "rates_ms", "renorm_ns_per_particle", "rates_ns_per_particle"):
+            assert math.isfinite(r[k]) and r[k] > 0, (k, r)
