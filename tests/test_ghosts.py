@@ -65,3 +65,24 @@ def test_ghost_density_is_hydrostatic_below_a_bottom_wall(device):
     depth = 2 * x[src, 1]  # the ghost lies 2d below its source
     assert np.allclose(p[n:n + count] - p[src], water.density * g * depth, rtol=0.02)
 
+
+
+@pytest.mark.parametrize("scheme", [("plain", "none"), ("delta", "none"), ("riemann_p", "none"),
+                                    ("riemann_sigma", "test1")])
+def test_a_particle_on_the_wall_gets_no_ghost_of_its_own(device, scheme):
+    """A row of particles exactly on a wall: their mirror images would coincide with them (r = 0,
+    0 / 0 in every pair loop). They get none, every rate stays finite, and the rows above the wall still
+    get their ghosts."""
+    dx = 0.01
+    x = lattice(8, 6, dx)
+    x[:, 1] -= 0.5 * dx  # the bottom row on the wall y = 0
+    model = block_model(x, dx, device, walls=[Wall(point=(0.0, 0.0), normal=(0.0, 1.0))], ghost_capacity=60)
+    solver = Solver(model, get_scheme(*scheme))
+    solver.evaluate(model.state(v=np.random.default_rng(1).normal(0.0, 0.1, x.shape)))
+    count = int(solver.ghosts.count.numpy()[0])
+    sources = solver.ghosts.source.numpy()[:count]
+    expected = np.flatnonzero((x[:, 1] > 0.0) & (x[:, 1] < solver.neighbours.radius + 0.5 * solver.neighbours.skin))
+    assert sorted(sources.tolist()) == expected.tolist()
+    n = model.n_real
+    for rate in (solver.rates.drho, solver.rates.dv, solver.rates.dS):
+        assert np.isfinite(rate.numpy()[:n]).all()

@@ -42,7 +42,9 @@ def find_ghosts(x: wp.array(dtype=wp.vec2), wall_point: wp.array(dtype=wp.vec2),
     i = wp.tid()
     for w in range(n_walls):
         dist = wp.dot(x[i] - wall_point[w], wall_normal[w])
-        if dist >= 0.0 and dist < radius:
+        # dist > 0: the mirror of a particle on the wall would sit on the particle (r = 0 gives the pair
+        # loops 0 / 0), and it would add nothing there, the smoothing gradient vanishing at r = 0
+        if dist > 0.0 and dist < radius:
             slot = wp.atomic_add(count, 0, 1)
             if slot < capacity:
                 source[slot] = i
