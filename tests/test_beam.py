@@ -5,6 +5,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+import warp as wp
 
 import warpsph
 from warpsph.beam_theory import BeamTheory
@@ -129,7 +130,8 @@ def test_fast_math_key_keeps_the_beam(tmp_path, device):
     _, fast_res, fast = _run(fast_dir, device, **short, **{"solver.fast_math": True})
     assert exact_res.status == fast_res.status == "ok"
     with h5py.File(exact) as a, h5py.File(fast) as b:
-        assert bool(b.attrs["build.fast_math"]) and not bool(a.attrs["build.fast_math"])  # the key reached the Solver
+        # the key reached the Solver, and the run file says where it took effect
+        assert bool(b.attrs["build.fast_math"]) == wp.get_device(device).is_cuda and not bool(a.attrs["build.fast_math"])
         for key in ("tip_deflection", "root_moment"):
             x, y = a["probes"][key][:], b["probes"][key][:]
             assert np.abs(x).max() > 0

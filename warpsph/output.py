@@ -63,7 +63,7 @@ class Writer:
         a["status"] = "running"
         for k, v in info.items():
             a[f"info.{k}"] = v
-        for k, v in (build or {}).items():  # how the solver built its pair loops (lanes, fast_math)
+        for k, v in (build or {}).items():  # how the solver built its pair loops (`neighbours.LoopBuild`; max_registers 0: no cap)
             a[f"build.{k}"] = v
         self.f.create_group("probes").attrs["time_origin"] = float(time_origin)
         self.f.create_group("snapshots")

@@ -155,7 +155,9 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
     progress = ckpt.Progress(time=t0, dt_cfl=dt_cfl, next_snapshot=snap_every,
                              next_checkpoint=t_cfg["checkpoint_interval"] or snap_every)
     writer = Writer(out, case, sim.model, sim.scheme.label, str(dev), sim.info, sim.time_origin,
-                    {"lanes": sim.solver.lanes, "fast_math": sim.solver.build.fast_math})
+                    {"lanes": sim.solver.lanes, "fast_math": sim.solver.build.fast_math and dev.is_cuda,
+                     "max_registers": sim.solver.build.max_registers or 0,
+                     "one_material": sim.solver.build.one_material})
     log(f"{case['case.name']}: {sim.scheme.label}, {sim.model.n_real} particles "
         f"({sim.model.ghost_capacity} ghost slots), h = {sim.model.h:.4g} m, dt(CFL) = {dt_cfl:.3e} s, device {dev}"
         + (f", {sim.solver.lanes} threads per particle" if sim.solver.lanes > 1 else "")
