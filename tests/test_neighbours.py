@@ -8,7 +8,7 @@ from helpers import STEEL, block_model, lattice
 from warpsph.model import FREE, PRESCRIBED, Material, Model, Wall
 from warpsph.neighbours import neighbour_lists
 from warpsph.schemes import get_scheme
-from warpsph.solver import Solver
+from warpsph.solver import Solver, one_material_loops
 
 
 def test_hash_grid_matches_brute_force(device):
@@ -199,11 +199,17 @@ def test_a_model_of_two_materials_reads_each_neighbours(device):
                   materials=[steel, aluminium], dx=dx, h=1.5 * dx, device=device)
     state = model.state(v=np.random.default_rng(4).normal(0.0, 0.1, x.shape))
     general = Solver(model, get_scheme("riemann_sigma", "test1"))
-    assert not general.build.one_material
+    assert not general.build.one_material  # on the CPU for any model; the rule itself: the test below
     wrong = Solver(model, get_scheme("riemann_sigma", "test1"))
     wrong.build = dataclasses.replace(wrong.build, one_material=True)
     ref, got = _rates(general, state), _rates(wrong, state)
     assert not np.allclose(got[1], ref[1], rtol=1e-3, atol=1e-3 * np.abs(ref[1]).max())
+
+
+def test_only_a_cuda_model_of_one_material_gets_the_one_material_loops():
+    assert one_material_loops(1, is_cuda=True)
+    assert not one_material_loops(2, is_cuda=True)
+    assert not one_material_loops(1, is_cuda=False) and not one_material_loops(2, is_cuda=False)
 
 
 @pytest.mark.parametrize("scheme", [("delta", "none"), ("riemann_sigma", "test2")])

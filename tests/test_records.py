@@ -34,16 +34,17 @@ LAYOUTS = _one_variant_per_layout()
 
 
 @functools.cache
-def _reader_kernel(label):
+def _reader_kernel(label, one_material=False):
     scheme = get_scheme(*parse_variant(label))
-    read = scheme.reader()
+    read = scheme.reader(one_material)
     G = scheme.record.dtype
 
     @wp.kernel(module="unique")
     def read_all(rec: wp.array(dtype=Record), constants: wp.array(dtype=Constants),
                  materials: wp.array(dtype=MaterialProps), grads: wp.array(dtype=G), L: wp.array(dtype=wp.mat22),
                  K: wp.array(dtype=mat23), grad_rho: wp.array(dtype=wp.vec2), grad_p: wp.array(dtype=wp.vec2),
-                 slope: wp.array(dtype=wp.mat22), grad_sigma: wp.array(dtype=mat42), material: wp.array(dtype=wp.int32)):
+                 slope: wp.array(dtype=wp.mat22), grad_sigma: wp.array(dtype=mat42), material: wp.array(dtype=wp.int32),
+                 rho0: wp.array(dtype=float)):
         k = wp.tid()
         q = wp.static(read)(k, rec, constants, materials, grads)
         L[k] = q.L
@@ -53,6 +54,7 @@ def _reader_kernel(label):
         slope[k] = q.grad_v_slope
         grad_sigma[k] = q.grad_sigma
         material[k] = q.material
+        rho0[k] = q.props.rho0
 
     return read_all
 
@@ -75,6 +77,17 @@ def test_the_reader_returns_what_was_written(device, label):
     """Random values written through the scratch's typed arrays come back from the scheme's reader exactly
     for the fields its record holds (zero for the others, which the reader leaves out); grad_v is the
     slopes' array itself under the linear fit (the MUSCL slopes are eq. 30's gradient)."""
+    _check_reader(device, label, one_material=False)
+
+
+@pytest.mark.parametrize("label", ["delta", "riemann_sigma+test1"])
+def test_the_one_material_reader_returns_material_0(device, label):
+    """The reader of the one-material loops (`LoopBuild.one_material`) returns material 0 and its constants
+    for every particle, whatever the constants record holds, and the written fields as the general reader."""
+    _check_reader(device, label, one_material=True)
+
+
+def _check_reader(device, label, one_material):
     scheme = get_scheme(*parse_variant(label))
     n = 37
     scratch = Scratch(n, device, scheme.record, scheme.gradient == "quadratic")
@@ -84,13 +97,16 @@ def test_the_reader_returns_what_was_written(device, label):
     written = {name: rng.standard_normal(shapes[name]).astype(np.float32) for name in shapes}
     for name in shapes:  # all of them: views that overlapped would overwrite one another
         getattr(scratch, name).assign(written[name])
-    model = _model(n, device)
+    model = _model(n, device)  # materials 0 and 1 alternate
     state = model.state()
     out = {name: wp.zeros(n, dtype=dtype, device=device) for name, _, dtype in NEIGHBOUR_GRADIENTS}
-    material = wp.zeros(n, dtype=wp.int32, device=device)
-    wp.launch(_reader_kernel(label), n, inputs=[state.rec, model.constants, model.materials, scratch.record,
-                                                *out.values(), material], device=device)
-    np.testing.assert_array_equal(material.numpy(), np.arange(n) % 2)
+    material, rho0 = wp.zeros(n, dtype=wp.int32, device=device), wp.zeros(n, dtype=float, device=device)
+    wp.launch(_reader_kernel(label, one_material), n, inputs=[state.rec, model.constants, model.materials,
+                                                              scratch.record, *out.values(), material, rho0],
+              device=device)
+    expect = np.zeros(n, np.int32) if one_material else np.arange(n) % 2
+    np.testing.assert_array_equal(material.numpy(), expect)
+    np.testing.assert_array_equal(rho0.numpy(), np.array([MATERIALS[k].density for k in expect], np.float32))
     for name in shapes:
         got = out[name].numpy()
         if name in scheme.record.names:

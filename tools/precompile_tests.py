@@ -31,6 +31,11 @@ def main(device: str = "cuda:0"):
     builds += [(get_scheme(*s), LoopBuild(1, one_material=True)) for s, _ in PLAN]
     builds += [(get_scheme("riemann_sigma", "test1"), LoopBuild(1, max_registers=96, one_material=True)),
                (get_scheme("riemann_sigma", "test1"), LoopBuild(1, fast_math=True, one_material=True))]
+    # test_one_material_loops_give_the_general_rates: both forms at 8 lanes (the default for its 96 particles);
+    # the general riemann_sigma+test1 serves the two-material test too
+    one_vs_general = (("riemann_sigma", "test1"), ("riemann_p", "pu", "linear", "consistent"),
+                      ("delta", "none", "quadratic", "consistent"))
+    builds += [(get_scheme(*s), LoopBuild(8, one_material=one)) for s in one_vs_general for one in (True, False)]
     compile_pair_loops(builds, device, max_workers=16, stored=True)
     n = len(builds)
     print(f"the pair loops of {n} builds compiled in {time.perf_counter() - t0:.0f} s")

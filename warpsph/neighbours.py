@@ -162,7 +162,9 @@ LANE_OPTIONS = (1, 2, 4, 8, 16, 32)  #: threads per particle a pair loop can be 
 
 @dataclass(frozen=True)
 class LoopBuild:
-    """How the pair-loop kernels are built and launched; none of it changes the sums they take.
+    """How the pair-loop kernels are built and launched. Lanes and the register cap change the sums at
+    round-off only (their order), fast math by CUDA's approximate division and square root; ``one_material``
+    is exact for a model of one material and wrong for any other.
 
     ``lanes``: threads per particle (one of LANE_OPTIONS); ``fast_math``: CUDA's approximate
     division, square root and transcendentals (``--use_fast_math``); ``max_registers``: a cap on

@@ -90,6 +90,12 @@ def default_lanes(device, n_real: int) -> int:
     return next((lanes for below, lanes in LANES_BY_SIZE if n_real < below), 1)
 
 
+def one_material_loops(n_materials: int, is_cuda: bool) -> bool:
+    """Whether a Solver builds the pair loops of one material (`LoopBuild.one_material`): on CUDA, for a
+    model of a single material; the CPU keeps the general loops (docs/PERFORMANCE.md item 23)."""
+    return n_materials == 1 and is_cuda
+
+
 def compile_pair_loops(plans, device, max_workers: int = 8, stored: bool = False, step_start: bool = False):
     """Compile and load the two pair-loop kernels of each (scheme, LoopBuild) in ``plans`` (fused
     stepper; ``stored``: also the rates pass that stores its rates, as ``Solver.evaluate`` without
@@ -133,7 +139,8 @@ class Solver:
         #: how the pair loops are built: lanes (threads per particle), fast math, register cap (ValueError if
         #: bad), and on CUDA whether the model has one material (the loops then read no material at j; on the
         #: CPU they measured slower for riemann_sigma+test1: docs/PERFORMANCE.md item 23)
-        self.build = LoopBuild(int(lanes), bool(fast_math), max_registers, len(model.material_list) == 1 and d.is_cuda)
+        self.build = LoopBuild(int(lanes), bool(fast_math), max_registers,
+                               one_material_loops(len(model.material_list), d.is_cuda))
         if not d.is_cuda and not wp.config.enable_cpu_blocks:  # a CPU block is one thread: it would do every lane's work
             self.build = dataclasses.replace(self.build, lanes=1)
         self.neighbours = nb = Neighbours(model.n_total, model.n_real, model.h, lo, hi, d, skin,
