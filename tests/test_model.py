@@ -24,7 +24,7 @@ def test_a_particle_without_positive_mass_is_refused(bad):
                                           ({"youngs_modulus": -1.0}, "positive youngs_modulus"),
                                           ({"poisson_ratio": 0.5}, "poisson_ratio must be in"),
                                           ({"fluid": True, "sound_speed": 0.0}, "positive sound_speed")])
-def test_a_material_without_sound_speed_is_refused(kwargs, match):
+def test_a_material_with_a_constant_the_loops_divide_by_out_of_range_is_refused(kwargs, match):
     """Every material constant the pair loops divide by (rho0, c0, the impedances) is checked up front."""
     args = {"name": "m", "density": 1000.0, "youngs_modulus": 1e9, "poisson_ratio": 0.3, **kwargs}
     with pytest.raises(ValueError, match=match):
