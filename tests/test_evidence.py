@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 import warpsph
+import warpsph.cli
 from warpsph import stability as st
 from warpsph.beam_theory import BeamTheory
+from warpsph.case import CaseError
 from warpsph.scenes import build_scene
 from warpsph.sweep import load_spec, read_table, run_sweep
 
@@ -227,6 +229,37 @@ def test_sweep_retries_tool_errors_but_keeps_results(tmp_path):
     calls = []
     rows = run_sweep(spec, runner=lambda case, **kw: calls.append(1) or warpsph.run(case, **kw), log=lambda m: None)
     assert len(calls) == 2 and all(r["status"] == "ok" for r in rows)
+
+
+def test_sweep_retries_refused_points_once_their_cause_is_fixed(tmp_path, capsys):
+    """A point the case checks refuse is recorded as invalid; after the base case is fixed a rerun runs it
+    (the key, the overrides, is the same), and the dry run lists it as still to do."""
+    base = tmp_path / "base.toml"
+    text = BEAM.read_text().replace('hooks = "beam_hooks.py"', f'hooks = "{(BEAM.parent / "beam_hooks.py").as_posix()}"')
+    base.write_text(text.replace("alpha = 0.5", "alpha = -1.0"))
+    spec = _spec(tmp_path, [4])
+    spec["case"] = base
+    rows = run_sweep(spec, log=lambda m: None)
+    assert len(rows) == 2 and all(r["status"].startswith("invalid: ") and "alpha" in r["status"] for r in rows)
+    base.write_text(text)
+    assert warpsph.cli.main(["sweep", str(tmp_path / "sweep.toml"), "--dry-run"]) == 0
+    listed = capsys.readouterr().out.splitlines()
+    assert len(listed) == 2 and all(line.startswith("todo ") for line in listed)
+    rows = run_sweep(spec, log=lambda m: None)
+    assert len(rows) == 2 and all(r["status"] == "ok" for r in rows)
+
+
+def test_sweep_refuses_a_bad_device_or_a_missing_case_before_any_point(tmp_path, capsys):
+    spec = _spec(tmp_path, [4])
+    for device in ("gpu", "cuda:99"):
+        assert warpsph.cli.main(["sweep", str(tmp_path / "sweep.toml"), "--device", device]) == 2
+        assert "--device" in capsys.readouterr().err
+    assert not (tmp_path / "sweep" / "results.jsonl").exists()
+    text = (tmp_path / "sweep.toml").read_text().replace(BEAM.as_posix(), "no_such_case.toml")
+    (tmp_path / "sweep.toml").write_text(text)
+    with pytest.raises(CaseError, match="case file not found"):
+        load_spec(tmp_path / "sweep.toml")
+    assert spec["case"] == BEAM.resolve()
 
 
 # -- charts and renderings -----------------------------------------------------------------

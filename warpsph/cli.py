@@ -122,7 +122,7 @@ def _export(args) -> int:
 
 def _sweep(args) -> int:
     from .case import parse_overrides
-    from .sweep import TABLE, load_spec, point_key, points, read_table, run_sweep
+    from .sweep import TABLE, finished_keys, load_spec, point_key, points, run_sweep
 
     spec = load_spec(args.spec, parse_overrides(args.overrides))
     if args.device:
@@ -132,7 +132,7 @@ def _sweep(args) -> int:
 
         spec["output"] = Path(args.output)
     if args.dry_run:
-        done = {r["key"] for r in read_table(spec["output"] / TABLE)}
+        done = finished_keys(spec["output"] / TABLE)
         for p in points(spec):
             print(("done " if point_key(p) in done else "todo ") + point_key(p))
         return 0

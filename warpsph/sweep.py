@@ -88,6 +88,8 @@ def load_spec(path, overrides: dict | None = None) -> dict:
             problems.append(f"grid.{axis}: expected a non-empty list of values")
         elif len(keys) > 1 and not all(isinstance(v, list) and len(v) == len(keys) for v in values):
             problems.append(f"grid.{axis}: each value must be a list of {len(keys)} values")
+    if "case" in sw and not (path.parent / sw["case"]).is_file():
+        problems.append(f"sweep.case: case file not found: {path.parent / sw['case']}")
     if problems:
         raise CaseError(problems)
     return {
@@ -158,6 +160,12 @@ def read_table(path) -> list[dict]:
     return list(rows.values())
 
 
+def finished_keys(table) -> set[str]:
+    """The keys of the rows a sweep does not run again: all but those that failed (``error: ...``) or were
+    refused (``invalid: ...``), which a rerun retries after the cause is fixed (the code, the base case)."""
+    return {r["key"] for r in read_table(table) if not str(r.get("status", "")).startswith(("error", "invalid"))}
+
+
 def _flatten(data: dict) -> dict:
     return {f"{sec}.{k}": v for sec, keys in data.items() for k, v in keys.items()}
 
@@ -218,14 +226,16 @@ def run_point(spec, overrides: dict, out: Path, runner, log) -> dict:
 
 def run_sweep(spec, runner=None, log=None) -> list[dict]:
     """Run every point of ``spec`` that has no row yet; return the whole table."""
-    from .runner import run
+    from .runner import device_problems, run
 
+    if problems := device_problems(spec["device"]):  # before any point: each would record the same refusal
+        raise CaseError(problems)
     runner = runner or run
     log = log if log is not None else (lambda msg: print(msg, file=sys.stderr, flush=True))
     outdir = Path(spec["output"])
     (outdir / "runs").mkdir(parents=True, exist_ok=True)
     table = outdir / TABLE
-    done = {r["key"] for r in read_table(table) if not str(r.get("status", "")).startswith("error")}
+    done = finished_keys(table)
     grid_keys = [k for axis in spec["grid"] for k in axis.split(",")]
     todo = points(spec)
     for n, p in enumerate(todo, 1):
