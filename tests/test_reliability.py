@@ -3,6 +3,7 @@ checkpoints survive SIGTERM and SIGKILL and resume bit for bit on the CPU, and t
 carries the HDF5 values."""
 
 import base64
+import json
 import os
 import shutil
 import signal
@@ -366,3 +367,51 @@ def test_export_errors(tmp_path, capsys):
         pass
     assert main(["export", str(tmp_path / "empty.h5"), "--vtk", str(tmp_path)]) == 2
     assert "no snapshots" in capsys.readouterr().err
+
+
+def test_a_run_killed_before_its_first_scheduled_checkpoint_resumes_from_the_start(tmp_path):
+    """With the default intervals (0: snapshots and checkpoints first and last) the start's snapshot
+    comes with a checkpoint: a run killed before the end resumes from it, and ends as the uninterrupted run."""
+    whole = tmp_path / "whole.h5"
+    assert main(["run", BEAM, *COARSE[:4], "--set", "time.snapshot_interval=0", "--out", str(whole)]) == 0
+    killed = tmp_path / "killed.h5"
+    shutil.copy(whole, killed)
+    with h5py.File(killed, "r+") as f:  # as if killed before the end: only the start's checkpoint
+        newest = ckpt.latest(f)
+        del f[newest.name]
+        start = ckpt.read_progress(ckpt.latest(f))
+        assert start.time == 0.0 and start.step == 0 and start.n_snapshots == 1 and start.n_probe_rows == 1
+        f.attrs["status"], f.attrs["complete"] = "running", False
+    assert main(["run", "--resume", str(killed)]) == 0
+    _assert_same_run(killed, whole)
+
+
+def test_report_and_stability_refuse_files_they_cannot_read(reference, tmp_path, capsys):
+    wedge = tmp_path / "wedge.h5"
+    shutil.copy(reference, wedge)
+    with h5py.File(wedge, "r+") as f:
+        data = json.loads(f.attrs["case_data"])
+        data["case"]["scene"] = "wedge"
+        f.attrs["case_data"] = json.dumps(data)
+    assert main(["report", str(wedge)]) == 2
+    assert "is a wedge run; report reads beam runs" in capsys.readouterr().err
+    bare = tmp_path / "bare.h5"
+    shutil.copy(reference, bare)
+    with h5py.File(bare, "r+") as f:
+        del f["probes"]["time"]
+    for command in ("report", "stability"):
+        assert main([command, str(bare)]) == 2
+        assert "holds no probe rows" in capsys.readouterr().err
+    text = tmp_path / "notes.h5"
+    text.write_text("not hdf5")
+    assert main(["stability", str(text)]) == 2
+    assert f"{text} is not an HDF5 file" in capsys.readouterr().err
+
+
+def test_the_summary_of_an_interrupted_run_reads_cleanly():
+    from warpsph.runner import RunResult
+
+    r = RunResult(Path("x.h5"), 10, 4, 1.0, 1e-4, 2.5e-5, "cpu",
+                  "interrupted (SIGTERM) at t = 0.0001 s (step 4); checkpoint written, continue with: warpsph run --resume x.h5")
+    assert r.summary.startswith("interrupted (SIGTERM): 10 particles, 4 steps")
+    assert RunResult(Path("x.h5"), 10, 4, 1.0, 1e-4, 2.5e-5, "cpu", "failed: NaN in v").summary.startswith("failed: 10")

@@ -99,14 +99,32 @@ def _run(args) -> int:
     return 0 if result.status == "ok" else EXIT_FAILED
 
 
-def _report(args) -> int:
-    from pathlib import Path
+def _run_file(path, command: str, scene: str | None = None):
+    """CaseError unless ``path`` is a warpsph run file with probe rows (of ``scene``, if given)."""
+    import json
+
+    import h5py
 
     from .case import CaseError
+
+    _files_exist([path])
+    if not h5py.is_hdf5(path):
+        raise CaseError(f"{command}: {path} is not an HDF5 file (a warpsph run file is)")
+    with h5py.File(path, "r") as f:
+        if "case_data" not in f.attrs:
+            raise CaseError(f"{command}: {path} is not a warpsph run file (no case_data attribute)")
+        got = json.loads(f.attrs["case_data"]).get("case", {}).get("scene")
+        if scene is not None and got != scene:
+            hint = "; for the wedge: python tools/wedge_summary.py FILE" if got == "wedge" else ""
+            raise CaseError(f"{command}: {path} is a {got} run; {command} reads {scene} runs{hint}")
+        if "time" not in f.get("probes", {}):
+            raise CaseError(f"{command}: {path} holds no probe rows (the run stopped before it wrote any)")
+
+
+def _report(args) -> int:
     from .report import format_report, report, to_json
 
-    if not Path(args.file).is_file():
-        raise CaseError(f"file not found: {args.file}")
+    _run_file(args.file, "report", scene="beam")
     m = report(args.file)
     print(to_json(m) if args.json else format_report(m))
     return 0
@@ -146,7 +164,7 @@ def _stability(args) -> int:
 
     from .stability import assess_file
 
-    _files_exist([args.file])
+    _run_file(args.file, "stability")
     a = assess_file(args.file)
     if args.json:
         print(json.dumps(a.to_dict(), indent=2, default=float))

@@ -20,7 +20,7 @@ import math
 import re
 import sys
 import time as _time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import h5py
@@ -61,7 +61,8 @@ class RunResult:
 
     @property
     def summary(self) -> str:
-        return (f"{self.status.split(':')[0]}: {self.n_particles} particles, {self.n_steps} steps (dt = {self.dt:.3e} s) to "
+        head = re.split(r":| at t = ", self.status, maxsplit=1)[0]  # ok, failed, interrupted (SIGTERM)
+        return (f"{head}: {self.n_particles} particles, {self.n_steps} steps (dt = {self.dt:.3e} s) to "
                 f"t = {self.sim_time * 1e3:.4g} ms on {self.device}; wall time {self.wall_time_s:.2f} s, "
                 f"{self.n_steps / max(self.wall_time_s, 1e-12):.0f} steps/s, "
                 f"{self.ns_per_particle_step:.1f} ns per particle-step, {self.list_builds} neighbour-list builds "
@@ -167,6 +168,10 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
     problem = sim.guard.check()
     if problem is None:
         writer.snapshot(sim.a, t0)
+        writer.probes(sim.probes)
+        # a checkpoint with the first snapshot: a run killed (SIGKILL) before its first scheduled one resumes
+        writer.checkpoint(sim.a, replace(progress, n_probe_rows=len(sim.probes.times), n_snapshots=writer.n_snap,
+                                         guard_samples=sim.guard.samples, guard_reference=sim.guard.reference_energy()))
     return _loop(sim, writer, progress, out, str(dev), log, problem)
 
 
