@@ -415,3 +415,17 @@ def test_the_summary_of_an_interrupted_run_reads_cleanly():
                   "interrupted (SIGTERM) at t = 0.0001 s (step 4); checkpoint written, continue with: warpsph run --resume x.h5")
     assert r.summary.startswith("interrupted (SIGTERM): 10 particles, 4 steps")
     assert RunResult(Path("x.h5"), 10, 4, 1.0, 1e-4, 2.5e-5, "cpu", "failed: NaN in v").summary.startswith("failed: 10")
+
+
+def test_a_fixed_step_that_does_not_divide_the_probe_interval_is_flagged(tmp_path):
+    """time.dt = 3e-7 s takes 34 steps per 1e-5 s probe interval: probes every 1.02e-5 s, which the run says."""
+    lines = []
+    case = warpsph.load_case(BEAM, {"geometry.resolution": 4, "time.end": 1e-4, "time.dt": 3e-7})
+    warpsph.run(case, out=tmp_path / "dt.h5", log=lines.append)
+    assert any("a probe every 34 steps, 1.02e-05 s" in line for line in lines)
+    with h5py.File(tmp_path / "dt.h5") as f:
+        assert np.allclose(np.diff(f["probes/time"][:3]), 34 * 3e-7)
+    lines.clear()
+    warpsph.run(warpsph.load_case(BEAM, {"geometry.resolution": 4, "time.end": 1e-4, "time.dt": 2.5e-7}),
+                out=tmp_path / "dt2.h5", log=lines.append)
+    assert not any("probe every" in line for line in lines)

@@ -223,7 +223,8 @@ def _check_time(out: dict, acoustic) -> list:
     for k in ("snapshot_interval", "checkpoint_interval"):
         if 0 < t[k] < t["probe_interval"]:
             problems.append(f"time.{k} = {t[k]:g} s is shorter than time.probe_interval = {t['probe_interval']:g} s "
-                            "(outputs happen at probe times); use 0 or a multiple of it")
+                            "(outputs happen at the first probe time on or after each scheduled time); use 0 or at least the "
+                            "probe interval")
     if t["dt"] > 0:
         if t["dt"] > 0.5 * t["probe_interval"]:
             problems.append(f"time.dt = {t['dt']:g} s must be at most half of time.probe_interval "

@@ -149,6 +149,13 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
     dt_cfl = sim.solver.stable_dt(sim.a)
     if t_cfg["dt"] > dt_cfl * 1.0001:
         log(f"warning: time.dt = {t_cfg['dt']:.3e} s exceeds the CFL estimate {dt_cfl:.3e} s")
+    if t_cfg["dt"] > 0:  # a fixed step takes whole double steps per probe interval (`_chunk`)
+        dt, interval = t_cfg["dt"], t_cfg["probe_interval"]
+        n = _chunk(interval, dt, dt_cfl)[0]
+        if abs(n * dt - interval) > 1e-6 * interval:
+            log(f"warning: time.dt = {dt:.4g} s does not divide time.probe_interval = {interval:g} s into an even "
+                f"number of steps: a probe every {n} steps, {n * dt:.6g} s (time.dt = {interval / n:.6g} s keeps "
+                f"{interval:g} s)")
     snap_every = t_cfg["snapshot_interval"] or math.inf
     # the clock reads 0 at the scene's time origin (first contact for the wedge); time.end is
     # counted from there
