@@ -65,6 +65,7 @@ BAD_OVERRIDES = [
     (["case.hooks=missing.py"], "case.hooks"),
     (["case.name=a/b"], "case.name"),
     (["case.scene=bem"], "did you mean 'beam'"),
+    (["case.hooks=../README.md"], "README.md is not a Python file"),
     (["solver.cfl"], "expected section.key=value"),
 ]
 
@@ -79,6 +80,13 @@ def test_bad_override_is_refused(sets, needle, capsys, tmp_path):
     assert "Traceback" not in err
     assert _errors_only(err)
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_an_unknown_scene_is_the_one_error(capsys, tmp_path):
+    """The beam's sections are not reported as unknown because the scene name is misspelt."""
+    assert main(["run", BEAM, "--out", str(tmp_path / "x.h5"), "--set", "case.scene=bem"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown scene 'bem'" in err[0]
 
 
 def test_fixed_dt_beyond_the_cfl_is_accepted_when_asked():

@@ -129,6 +129,8 @@ class Case:
         if not file.is_file():
             raise CaseError(f"case.hooks: file not found: {file}")
         spec = importlib.util.spec_from_file_location(f"warpsph_hooks_{file.stem}", file)
+        if spec is None or spec.loader is None:
+            raise CaseError(f"case.hooks: {file.name} is not a Python file (.py)")
         module = importlib.util.module_from_spec(spec)
         try:
             spec.loader.exec_module(module)
@@ -274,9 +276,11 @@ def validate(raw: dict, overrides: dict | None = None, path: Path | None = None,
         schema.update(SCENES[scene].schema)
 
     out = {}
+    # without a known scene, only a section that no scene has is unknown (the scene's error says the rest)
+    known = schema if scene is not None else {**schema, **{k: v for sc in SCENES.values() for k, v in sc.schema.items()}}
     for sec in data:
-        if sec not in schema:
-            problems.append(f"unknown section [{sec}]{_nearest(sec, schema)}")
+        if sec not in known:
+            problems.append(f"unknown section [{sec}]{_nearest(sec, known)}")
         elif not isinstance(data[sec], dict):
             problems.append(f"[{sec}] must be a table")
     for sec, keys in schema.items():
