@@ -52,16 +52,23 @@ class SceneType:
     acoustic: Callable[[dict], tuple] | None = None  # validated data -> (h [m], fastest wave speed [m/s])
 
 
+def solid_material_keys():
+    """The [material] section of a scene with one elastic solid (the beam's, the wedge's plate)."""
+    from .case import Key
+
+    return {
+        "density": Key(float, check=lambda v: 0 < v <= 1e5, rule="in (0, 1e5] kg/m^3", doc="kg/m^3"),
+        "youngs_modulus": Key(float, check=lambda v: 0 < v <= 1e13, rule="in (0, 1e13] Pa", doc="Pa"),
+        "poisson_ratio": Key(float, check=lambda v: -1.0 < v < 0.5, rule="in (-1, 0.5)"),
+    }
+
+
 def _beam_schema():
     from .case import Key
 
     pos = lambda v: v > 0  # noqa: E731
     return {
-        "material": {
-            "density": Key(float, check=lambda v: 0 < v <= 1e5, rule="in (0, 1e5] kg/m^3", doc="kg/m^3"),
-            "youngs_modulus": Key(float, check=lambda v: 0 < v <= 1e13, rule="in (0, 1e13] Pa", doc="Pa"),
-            "poisson_ratio": Key(float, check=lambda v: -1.0 < v < 0.5, rule="in (-1, 0.5)"),
-        },
+        "material": solid_material_keys(),
         "geometry": {
             "length": Key(float, check=pos, rule="> 0", doc="free length L [m]"),
             "thickness": Key(float, check=pos, rule="> 0", doc="thickness H [m]"),

@@ -39,7 +39,7 @@ import numpy as np
 
 from .model import FREE, PRESCRIBED, Material, Model, Wall
 from .probes import Probe
-from .scenes import Scene, SceneType, beam_material
+from .scenes import Scene, SceneType, beam_material, solid_material_keys
 from .smoothing import SUPPORT
 
 PRESSURE_X = (("keel_pressure", 0.0), ("pressure_x045", 0.45))  #: probe points on the wetted face, x [m]
@@ -52,11 +52,7 @@ def _schema():
     pos = lambda v: v > 0  # noqa: E731
     nonneg = lambda v: v >= 0  # noqa: E731
     return {
-        "material": {
-            "density": Key(float, check=pos, rule="> 0", doc="kg/m^3"),
-            "youngs_modulus": Key(float, check=pos, rule="> 0", doc="Pa"),
-            "poisson_ratio": Key(float, check=lambda v: -1.0 < v < 0.5, rule="in (-1, 0.5)"),
-        },
+        "material": solid_material_keys(),
         "fluid": {
             "density": Key(float, 1000.0, pos, "> 0", "rho0 [kg/m^3]"),
             "sound_speed": Key(float, 1480.0, pos, "> 0", "c0 of the EOS p = c0^2 (rho - rho0) [m/s]"),
