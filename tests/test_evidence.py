@@ -372,6 +372,17 @@ def test_cli_stability_exit_codes_and_sweep_dry_run(tmp_path, capsys):
     assert main(["stability", str(good)]) == 0 and "healthy" in capsys.readouterr().out
     assert main(["stability", str(bad)]) == 4 and "FAIL energy_growth" in capsys.readouterr().out
     assert main(["stability", str(tmp_path / "none.h5")]) == 2
+    capsys.readouterr()
+    assert main(["stability", str(good), "--json"]) == 0
+    text = capsys.readouterr().out
+    def refuse(name):
+        raise ValueError(f"{name} is not JSON")
+
+    assert json.loads(text, parse_constant=refuse)["healthy"] is True
+    from warpsph.report import to_json  # what both commands print with --json: NaN and infinities as null
+
+    assert json.loads(to_json({"a": float("nan"), "b": [np.float32("inf"), 1.5]}), parse_constant=refuse) == \
+        {"a": None, "b": [None, 1.5]}
     _spec(tmp_path, [4, 6])
     assert main(["sweep", str(tmp_path / "sweep.toml"), "--dry-run", "--set", "geometry.resolution=4"]) == 0
     assert capsys.readouterr().out.count("todo ") == 2  # the pinned axis collapses to one value

@@ -160,14 +160,13 @@ def _sweep(args) -> int:
 
 
 def _stability(args) -> int:
-    import json
-
+    from .report import to_json
     from .stability import assess_file
 
     _run_file(args.file, "stability")
     a = assess_file(args.file)
     if args.json:
-        print(json.dumps(a.to_dict(), indent=2, default=float))
+        print(to_json(a.to_dict()))
     else:
         for f in a.findings:
             when = "" if f.time is None else f" at t = {f.time * 1e3:.4g} ms"

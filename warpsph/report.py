@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import h5py
 import numpy as np
@@ -103,5 +104,17 @@ def format_report(m: dict) -> str:
     return "\n".join(lines)
 
 
+def _strict(obj):
+    """``obj`` with NaN and infinities as None (null): strict JSON, which ``json.dumps`` does not write."""
+    if isinstance(obj, dict):
+        return {k: _strict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_strict(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
 def to_json(m: dict) -> str:
-    return json.dumps(m, indent=2, default=float)
+    """``m`` as strict JSON (NaN and infinities as null)."""
+    return json.dumps(_strict(m), indent=2, default=float, allow_nan=False)
