@@ -364,6 +364,11 @@ def test_render_writes_png_from_a_tiny_file(tmp_path, backend):
 def test_cli_stability_exit_codes_and_sweep_dry_run(tmp_path, capsys):
     from warpsph.cli import main
 
+    empty = tmp_path / "empty.jsonl"
+    empty.write_text(json.dumps({"key": "x", "status": "ok", "parameters": {}, "metrics": {}}) + "\n")
+    assert main(["chart", str(empty), "--out", str(tmp_path / "fig")]) == 2  # no chart drawn is an error, said
+    assert "nothing to draw" in capsys.readouterr().err
+
     x = beam_lattice()
     t = np.linspace(0, 1e-3, 11)
     good, bad = tmp_path / "good.h5", tmp_path / "bad.h5"

@@ -191,7 +191,12 @@ def _chart(args) -> int:
     from .charts import chart_tables, summary_table
 
     _files_exist(args.tables)
-    for path in chart_tables(args.tables, args.out, args.prefix, args.device_name):
+    written = chart_tables(args.tables, args.out, args.prefix, args.device_name)
+    if not written and not args.markdown:
+        from .case import CaseError
+
+        raise CaseError(f"chart: nothing to draw from {', '.join(args.tables)} (no rows that any chart reads)")
+    for path in written:
         print(path)
     if args.markdown:
         print(summary_table(args.tables))
