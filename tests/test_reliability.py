@@ -374,6 +374,10 @@ def test_export_errors(tmp_path, capsys):
     with h5py.File(tmp_path / "empty.h5", "w"):
         pass
     assert main(["export", str(tmp_path / "empty.h5"), "--vtk", str(tmp_path)]) == 2
+    assert "not a warpsph run file" in capsys.readouterr().err
+    with h5py.File(tmp_path / "started.h5", "w") as f:
+        f.attrs["case_data"] = json.dumps({"case": {"scene": "beam"}})
+    assert main(["export", str(tmp_path / "started.h5"), "--vtk", str(tmp_path)]) == 2
     assert "no snapshots" in capsys.readouterr().err
 
 
@@ -394,7 +398,7 @@ def test_a_run_killed_before_its_first_scheduled_checkpoint_resumes_from_the_sta
     _assert_same_run(killed, whole)
 
 
-def test_report_and_stability_refuse_files_they_cannot_read(reference, tmp_path, capsys):
+def test_the_file_commands_refuse_files_they_cannot_read(reference, tmp_path, capsys):
     wedge = tmp_path / "wedge.h5"
     shutil.copy(reference, wedge)
     with h5py.File(wedge, "r+") as f:
@@ -412,8 +416,10 @@ def test_report_and_stability_refuse_files_they_cannot_read(reference, tmp_path,
         assert "holds no probe rows" in capsys.readouterr().err
     text = tmp_path / "notes.h5"
     text.write_text("not hdf5")
-    assert main(["stability", str(text)]) == 2
-    assert f"{text} is not an HDF5 file" in capsys.readouterr().err
+    for command in (["stability", str(text)], ["report", str(text)], ["export", str(text), "--vtk", str(tmp_path)],
+                    ["render", str(text), "--field", "p", "--time", "0", "--out", str(tmp_path / "x.png")]):
+        assert main(command) == 2
+        assert f"{command[0]}: {text} is not an HDF5 file" in capsys.readouterr().err
 
 
 def test_the_summary_of_an_interrupted_run_reads_cleanly():

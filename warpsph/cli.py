@@ -99,8 +99,8 @@ def _run(args) -> int:
     return 0 if result.status == "ok" else EXIT_FAILED
 
 
-def _run_file(path, command: str, scene: str | None = None):
-    """CaseError unless ``path`` is a warpsph run file with probe rows (of ``scene``, if given)."""
+def _run_file(path, command: str, scene: str | None = None, probes: bool = True):
+    """CaseError unless ``path`` is a warpsph run file (of ``scene``, if given; with probe rows if ``probes``)."""
     import json
 
     import h5py
@@ -117,7 +117,7 @@ def _run_file(path, command: str, scene: str | None = None):
         if scene is not None and got != scene:
             hint = "; for the wedge: python tools/wedge_summary.py FILE" if got == "wedge" else ""
             raise CaseError(f"{command}: {path} is a {got} run; {command} reads {scene} runs{hint}")
-        if "time" not in f.get("probes", {}):
+        if probes and "time" not in f.get("probes", {}):
             raise CaseError(f"{command}: {path} holds no probe rows (the run stopped before it wrote any)")
 
 
@@ -133,6 +133,7 @@ def _report(args) -> int:
 def _export(args) -> int:
     from .export import export_vtk
 
+    _run_file(args.file, "export", probes=False)
     pvd = export_vtk(args.file, args.vtk)
     print(f"wrote {pvd}", file=sys.stderr)
     return 0
@@ -206,7 +207,8 @@ def _chart(args) -> int:
 def _render(args) -> int:
     from .render import render
 
-    _files_exist(args.files)
+    for f in args.files:
+        _run_file(f, "render", probes=False)
     used = render(args.files, args.field, args.time, args.out, clim=args.clim, backend=args.backend, solid=args.solid)
     print(f"{args.out} ({used})")
     return 0
