@@ -82,6 +82,12 @@ def test_bad_override_is_refused(sets, needle, capsys, tmp_path):
     assert not (tmp_path / "x.h5").exists()
 
 
+def test_a_malformed_set_item_does_not_hide_the_others(capsys, tmp_path):
+    assert main(["run", BEAM, "--out", str(tmp_path / "x.h5"), "--set", "foo", "--set", "solver.alpha=3"]) == 2
+    err = capsys.readouterr().err
+    assert "--set foo: expected section.key=value" in err and "solver.alpha" in err and _errors_only(err)
+
+
 def test_an_unknown_scene_is_the_one_error(capsys, tmp_path):
     """The beam's sections are not reported as unknown because the scene name is misspelt."""
     assert main(["run", BEAM, "--out", str(tmp_path / "x.h5"), "--set", "case.scene=bem"]) == 2

@@ -322,11 +322,18 @@ def load_case(path, overrides: dict | None = None) -> Case:
     return validate(raw, overrides, path, text)
 
 
-def parse_overrides(items) -> dict:
-    out = {}
+def parse_overrides(items, problems: list | None = None) -> dict:
+    """``--set`` items as {dotted key: value}. A malformed item raises CaseError, or with ``problems`` is
+    listed there and left out (so the case checks can still report the other items' problems)."""
+    out, bad = {}, []
     for item in items or []:
         if "=" not in item:
-            raise CaseError(f"--set {item}: expected section.key=value")
+            bad.append(f"--set {item}: expected section.key=value")
+            continue
         k, v = item.split("=", 1)
         out[k.strip()] = parse_value(v.strip())
+    if bad and problems is None:
+        raise CaseError(bad)
+    if problems is not None:
+        problems += bad
     return out

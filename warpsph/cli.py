@@ -78,9 +78,9 @@ def _run(args) -> int:
         raise CaseError("run: give either a case file or --resume FILE")
     if args.resume and args.out:
         raise CaseError("--out: a resumed run appends to its own file; drop --out")
-    problems, case, overrides = [], None, {}
+    problems, case = [], None
+    overrides = parse_overrides(args.overrides, problems)
     try:
-        overrides = parse_overrides(args.overrides)
         if args.case:
             case = load_case(args.case, overrides)
     except CaseError as exc:
