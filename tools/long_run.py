@@ -202,9 +202,10 @@ def main(argv=None) -> int:
     p.add_argument("--clamp", default="particles", help="geometry.clamp: particles | ghosts")
     p.add_argument("--table", default="out/long_run.jsonl")
     p.add_argument("--runs", default="out/long_runs", help="folder for the runs' HDF5 files")
-    p.add_argument("--chart", default="docs/figures/beam_long_run.png", help="PNG drawn from the whole table")
+    p.add_argument("--chart", help="PNG drawn from the whole table (default: the table's path with .png)")
     p.add_argument("--chart-only", action="store_true", help="draw the chart from the table, run nothing")
     a = p.parse_args(argv)
+    a.chart = a.chart or str(Path(a.table).with_suffix(".png"))
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     try:
         if a.periods <= 0:
