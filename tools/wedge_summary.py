@@ -123,6 +123,14 @@ def plot_histories(paths, png):
     return Path(png)
 
 
+def _scene(path) -> str | None:
+    """The scene of a run file, None if ``path`` is not one."""
+    if not h5py.is_hdf5(path):
+        return None
+    with h5py.File(path, "r") as f:
+        return json.loads(f.attrs["case_data"]).get("case", {}).get("scene") if "case_data" in f.attrs else None
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("files", nargs="+")
@@ -134,6 +142,15 @@ def main(argv=None) -> int:
         for f in missing:
             print(f"wedge_summary: error: file not found: {f}", file=sys.stderr)
         return 2
+    for f in a.files:
+        scene = _scene(f)
+        if scene != "wedge":
+            print(f"wedge_summary: error: {f} is {'a ' + scene + ' run' if scene else 'not a warpsph run file'}; "
+                  "wedge_summary reads wedge runs", file=sys.stderr)
+            return 2
+    for target in (a.json, a.plot):  # out/ is not in a fresh clone
+        if target:
+            Path(target).parent.mkdir(parents=True, exist_ok=True)
     out = []
     for path in a.files:
         s = summary(path)
