@@ -30,6 +30,11 @@
 #   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
 #                                  (default 40; resumable table)
 set -u
+PHASES="scarce first open item19 lanes ncu order tests bench item23min item19short fastacc accuracy"
+if [[ " $PHASES " != *" ${1:-tests} "* ]]; then  # before nvidia-smi: a typo must not cost a GPU call
+  echo "gpu_session.sh: unknown phase '${1:-}'; one of: $PHASES" >&2
+  exit 2
+fi
 export OUT=${OUT:-out}
 mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1
