@@ -65,3 +65,26 @@ def test_pass_times_both_loops(monkeypatch, tmp_path):
     for r in rows:
         for k in ("renorm_ms", "rates_ms", "renorm_ns_per_particle", "rates_ns_per_particle"):
             assert math.isfinite(r[k]) and r[k] > 0, (k, r)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--schemes", "delta", "bogus"], "'bogus': not a variant"),
+    (["--schemes", "delta:cubic"], "after ':' give gradient,momentum"),
+    (["--sizes", "-5"], "must be >= 100"),
+    (["--device", "gpu"], "expected cpu, cuda or cuda:N"),
+    (["--lanes", "3"], "invalid choice: 3"),
+    (["--device", "cpu", "--lanes", "1", "8"], "the CPU runs one thread per particle"),
+    (["--bandwidth", "-1"], "must be > 0"),
+])
+def test_bad_arguments_stop_before_any_row(bench, tmp_path, capsys, args, needle):
+    """Every argument is checked before the first point runs: one argparse error line, exit 2, no JSON."""
+    out = tmp_path / "b.json"
+    with pytest.raises(SystemExit) as stop:
+        bench.main(["--sizes", "600", "--steps", "2", "--beam", "4", "--json", str(out), *args])
+    assert stop.value.code == 2 and needle in capsys.readouterr().err and not out.exists()
+
+
+def test_the_json_folder_is_created(bench, tmp_path):
+    out = tmp_path / "not" / "yet" / "bench.json"
+    bench.main(["--device", "cpu", "--sizes", "--steps", "2", "--beam", "4", "--schemes", "delta", "--json", str(out)])
+    assert json.loads(out.read_text())["rows"]

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 import warpsph
-from benchlib import device_name
+from benchlib import at_least, device_arg, device_name, positive, variant_or_all_arg
 from warpsph.report import report
 from warpsph.runner import resolve_device
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_SCHEMES, parse_variant
@@ -47,17 +47,17 @@ def overrides(variant: str, resolution: int, end: float, clamp: str, fast_math: 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--resolutions", type=int, nargs="+", default=[10])
-    p.add_argument("--variants", nargs="+", default=["all"])
-    p.add_argument("--end", type=float, default=0.0095, help="simulated time [s]")
-    p.add_argument("--clamp", default="particles", help="geometry.clamp: particles | ghosts")
+    p.add_argument("--device", type=device_arg, default="cpu")
+    p.add_argument("--resolutions", type=at_least(int, 2, "H/dx"), nargs="+", default=[10])
+    p.add_argument("--variants", type=variant_or_all_arg, nargs="+", default=["all"])
+    p.add_argument("--end", type=positive(), default=0.0095, help="simulated time [s]")
+    p.add_argument("--clamp", default="particles", choices=("particles", "ghosts"), help="geometry.clamp")
     p.add_argument("--math", choices=("exact", "fast"), default="exact",
                    help="fast: solver.fast_math (CUDA's approximate division and square root in the pair loops)")
     p.add_argument("--table", default="out/beam_accuracy.jsonl")
     p.add_argument("--runs", default="out/accuracy_runs", help="folder for the runs' HDF5 files")
     a = p.parse_args()
-    variants = all_variants() if a.variants == ["all"] else a.variants
+    variants = list(dict.fromkeys(v for s in a.variants for v in (all_variants() if s == "all" else [s])))
     table, runs = Path(a.table), Path(a.runs)
     table.parent.mkdir(parents=True, exist_ok=True)
     runs.mkdir(parents=True, exist_ok=True)

@@ -67,13 +67,14 @@ import warp as wp
 
 from warpsph.layout import morton_order
 from warpsph.model import FREE, Material, Model, State
-from warpsph.neighbours import SKIN, LoopBuild
+from warpsph.neighbours import LANE_OPTIONS, SKIN, LoopBuild
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, parse_variant
 from warpsph.smoothing import smoothing_funcs
 from warpsph.solver import MIDPOINT_GRADIENTS, Solver, compile_pair_loops
 
 from bench_beam import beam_solver
-from benchlib import device_name, measure, variant_scheme
+from benchlib import (at_least, device_arg, device_name, measure, output_arg, positive, variant_arg,
+                      variant_or_all_arg, variant_scheme)
 
 STEEL = Material("steel", 7800.0, 200e9, 0.3)
 BLOCK_DX = 1.0e-3  #: block lattice spacing [m]
@@ -319,7 +320,7 @@ def format_row(r) -> str:
 # -- plan and main -------------------------------------------------------------------
 def plan(args):
     """(sizes, {size: variants}) of the block points."""
-    labels = VARIANTS if args.schemes == ["all"] else args.schemes
+    labels = list(dict.fromkeys(v for s in args.schemes for v in (VARIANTS if s == "all" else [s])))
     sizes = PLAN_SIZES if args.sizes is None else args.sizes
     full_sizes = args.full_sizes if args.full_sizes is not None else (PLAN_FULL_SIZES if args.sizes is None else [])
     points = {n: list(labels) for n in sizes}
@@ -330,21 +331,21 @@ def plan(args):
 
 def parse_args(argv):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--device", default="cuda:0" if wp.get_cuda_device_count() else "cpu")
-    p.add_argument("--sizes", type=int, nargs="*", help="block sizes N for every variant (default 10000 1000000; "
+    p.add_argument("--device", type=device_arg, default="cuda:0" if wp.get_cuda_device_count() else "cpu")
+    p.add_argument("--sizes", type=at_least(int, 100, "particles"), nargs="*", help="block sizes N for every variant (default 10000 1000000; "
                    "none: no block rows)")
-    p.add_argument("--full-sizes", type=int, nargs="*", help="extra sizes for the --full variants "
+    p.add_argument("--full-sizes", type=at_least(int, 100, "particles"), nargs="*", help="extra sizes for the --full variants "
                    "(default 100000 4000000 without --sizes, none with it)")
-    p.add_argument("--full", nargs="*", default=FULL, help="variants also run at --full-sizes")
-    p.add_argument("--schemes", nargs="+", default=["all"], help="variants scheme[+muscl][:gradient,momentum] or 'all'")
-    p.add_argument("--beam", type=int, nargs="*", default=[10, 20, 40], help="beam resolutions H/dx (none: skip)")
+    p.add_argument("--full", type=variant_arg, nargs="*", default=FULL, help="variants also run at --full-sizes")
+    p.add_argument("--schemes", type=variant_or_all_arg, nargs="+", default=["all"], help="variants scheme[+muscl][:gradient,momentum] or 'all'")
+    p.add_argument("--beam", type=at_least(int, 2, "H/dx"), nargs="*", default=[10, 20, 40], help="beam resolutions H/dx (none: skip)")
     p.add_argument("--steps", type=int, help="fixed even step count (default: from a 2-step probe)")
-    p.add_argument("--target-s", type=float, default=1.0, help="duration of each timing [s] when probing")
-    p.add_argument("--bandwidth", type=float, help="memory bandwidth [B/s] for the floor")
-    p.add_argument("--budget-s", type=float, default=420.0, help="start no new point after this many seconds")
-    p.add_argument("--skin", type=float, default=SKIN, help=f"neighbour-list skin [h] (default {SKIN}; 0: rebuild "
+    p.add_argument("--target-s", type=positive(), default=1.0, help="duration of each timing [s] when probing")
+    p.add_argument("--bandwidth", type=positive(), help="memory bandwidth [B/s] for the floor")
+    p.add_argument("--budget-s", type=positive(), default=420.0, help="start no new point after this many seconds")
+    p.add_argument("--skin", type=at_least(float, 0.0), default=SKIN, help=f"neighbour-list skin [h] (default {SKIN}; 0: rebuild "
                    "before every evaluation)")
-    p.add_argument("--lanes", type=int, nargs="+", default=[1], help="threads per particle in the pair loops; "
+    p.add_argument("--lanes", type=int, choices=LANE_OPTIONS, nargs="+", default=[1], help="threads per particle in the pair loops; "
                    "one row per value (default 1; a run's Solver takes solver.default_lanes: 8 to 1 on CUDA by size)")
     p.add_argument("--math", nargs="+", default=["exact"], choices=("exact", "fast"), help="one row set each: "
                    "exact (IEEE division and square root, default) or fast (CUDA --use_fast_math in the pair loops)")
@@ -353,17 +354,19 @@ def parse_args(argv):
     p.add_argument("--midpoint-gradients", nargs="+", default=["fresh"], choices=MIDPOINT_GRADIENTS,
                    help="one row set each: fresh (renormalisation at both evaluations, default) or step_start "
                    "(the midpoint reuses the step start's)")
-    p.add_argument("--block-lanes", type=int, nargs="+", help="lanes for the block rows (default: --lanes)")
+    p.add_argument("--block-lanes", type=int, choices=LANE_OPTIONS, nargs="+", help="lanes for the block rows (default: --lanes)")
     p.add_argument("--orders", nargs="+", default=["lattice"], choices=ORDERS, help="particle storage orders, one row "
                    "each: lattice (column by column, default), morton (Z-order), shuffled (random; block only)")
     p.add_argument("--no-graph", action="store_true", help="CUDA: launch the steps directly, no CUDA graph "
                    "(the list's rebuild flag is then read on the host before every evaluation)")
     p.add_argument("--profile", action="store_true", help="CUDA: also the device time of each kernel per step "
                    "(direct launches; printed under the row, kept in the JSON)")
-    p.add_argument("--json")
+    p.add_argument("--json", type=output_arg)
     args = p.parse_args(argv)
     if args.steps is not None and (args.steps < 2 or args.steps % 2):
         p.error("--steps must be even and >= 2")
+    if not wp.get_device(args.device).is_cuda and max(args.lanes + (args.block_lanes or [])) > 1:
+        p.error("--lanes/--block-lanes above 1: the CPU runs one thread per particle (its rows would repeat)")
     return args
 
 

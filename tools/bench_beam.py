@@ -23,7 +23,7 @@ from warpsph.scenes import build_scene
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, parse_variant
 from warpsph.solver import Solver
 
-from benchlib import device_name, measure, variant_scheme
+from benchlib import at_least, device_arg, device_name, measure, output_arg, variant_or_all_arg, variant_scheme
 
 BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
 
@@ -70,19 +70,21 @@ def bench(resolution, label, device, steps, use_graph, target_s=1.0):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--resolutions", type=int, nargs="+", default=[10, 20])
-    p.add_argument("--schemes", nargs="+", default=["delta"],
+    p.add_argument("--device", type=device_arg, default="cpu")
+    p.add_argument("--resolutions", type=at_least(int, 2, "H/dx"), nargs="+", default=[10, 20])
+    p.add_argument("--schemes", type=variant_or_all_arg, nargs="+", default=["delta"],
                    help="variant labels scheme[+muscl][:gradient,momentum], or 'all'")
-    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--steps", type=at_least(int, 2), default=200, help="even (default 200)")
     p.add_argument("--no-graph", action="store_true")
-    p.add_argument("--json")
+    p.add_argument("--json", type=output_arg)
     args = p.parse_args()
+    if args.steps % 2:
+        p.error("--steps must be even (a Solver advances in double steps)")
     wp.config.quiet = True
     wp.init()
     dev = wp.get_device(args.device)
-    labels = ([f"{s}+{m}" if m != "none" else s for s, ms in MUSCL_OPTIONS.items() for m in ms]
-              if args.schemes == ["all"] else args.schemes)
+    every = [f"{s}+{m}" if m != "none" else s for s, ms in MUSCL_OPTIONS.items() for m in ms]
+    labels = list(dict.fromkeys(v for s in args.schemes for v in (every if s == "all" else [s])))
     name = device_name(dev)
     rows = []
     print(f"device {dev} ({name}), warp {wp.__version__}, {args.steps} steps per point")

@@ -8,20 +8,76 @@ tenth of ``target_s``, and scales that so the timed section lasts about ``target
 
 from __future__ import annotations
 
-import platform
+import argparse
 import time
+from pathlib import Path
 
 import warp as wp
 
+from warpsph.case import CaseError
+from warpsph.runner import device_problems
 from warpsph.schemes import get_scheme, parse_variant
+from warpsph.sweep import device_name as sweep_device_name
 
 PROBE = 2  #: repetitions of the probe run (Solver.advance needs an even count)
 MAX_REPS = 200_000
 
 
 def device_name(dev) -> str:
-    """The GPU's name (e.g. "NVIDIA H100 80GB HBM3") or the host's processor."""
-    return dev.name if dev.is_cuda else platform.processor() or platform.machine()
+    """The GPU's name (e.g. "NVIDIA H100 80GB HBM3") or the host's processor, as the sweep tables name it."""
+    return dev.name if dev.is_cuda else sweep_device_name("cpu")
+
+
+# -- argument types for the tools' parsers: a bad value is one argparse error line (exit 2), before any run --
+
+def variant_arg(text: str) -> str:
+    """A variant label scheme[+muscl][:gradient,momentum] that names a scheme (else an argparse error)."""
+    try:
+        variant_scheme(text)
+    except Exception as exc:  # noqa: BLE001 (parse_variant and get_scheme raise ValueError or CaseError)
+        msg = "; ".join(exc.problems) if isinstance(exc, CaseError) else str(exc)
+        raise argparse.ArgumentTypeError(f"{text!r}: not a variant (scheme[+muscl][:gradient,momentum]): {msg}")
+    return text
+
+
+def variant_or_all_arg(text: str) -> str:
+    """``all`` or a variant label (`variant_arg`)."""
+    return text if text == "all" else variant_arg(text)
+
+
+def device_arg(text: str) -> str:
+    """cpu, cuda or cuda:N that this machine has."""
+    if problems := device_problems(text):
+        raise argparse.ArgumentTypeError("; ".join(problems))
+    return text
+
+
+def at_least(kind, low, what: str = ""):
+    """An argparse type: a ``kind`` (int or float) >= ``low``."""
+    return _bounded(kind, lambda v: v >= low, f">= {low}" + (f" ({what})" if what else ""))
+
+
+def positive(kind=float):
+    """An argparse type: a ``kind`` > 0."""
+    return _bounded(kind, lambda v: v > 0, "> 0")
+
+
+def _bounded(kind, ok, rule: str):
+    def check(text: str):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}: not {'an integer' if kind is int else 'a number'}") from None
+        if not ok(v):  # NaN fails every comparison
+            raise argparse.ArgumentTypeError(f"{text!r}: must be {rule}")
+        return v
+    return check
+
+
+def output_arg(text: str) -> str:
+    """A file to write: its folder is created (the tools' default outputs live in out/, which a clone lacks)."""
+    Path(text).expanduser().resolve().parent.mkdir(parents=True, exist_ok=True)
+    return text
 
 
 def variant_scheme(label: str):

@@ -154,8 +154,9 @@ def main(argv=None):
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS))
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--rate", action="store_true", help="stress rate of a bending velocity field instead")
-    ap.add_argument("--shear", action="store_true", help="cantilever tip-load stress (bending + shear) instead")
+    what = ap.add_mutually_exclusive_group()
+    what.add_argument("--rate", action="store_true", help="stress rate of a bending velocity field instead")
+    what.add_argument("--shear", action="store_true", help="cantilever tip-load stress (bending + shear) instead")
     a = ap.parse_args(argv)
     wp.config.quiet = True
     wp.init()

@@ -24,6 +24,7 @@ from pathlib import Path
 import warp as wp
 
 import warpsph
+from benchlib import at_least, device_arg, positive, variant_or_all_arg
 from warpsph.scenes import beam_material
 from warpsph.schemes import MUSCL_OPTIONS
 from warpsph.solver import MIDPOINT_GRADIENTS
@@ -85,21 +86,23 @@ def bisect(spec, scheme, muscl, lo, hi, tol, base, log):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--schemes", nargs="+", default=["all"], help="scheme or scheme+muscl labels, or 'all'")
-    p.add_argument("--resolution", type=int, default=6)
-    p.add_argument("--end", type=float, default=0.003, help="simulated time per probe run [s]")
-    p.add_argument("--lo", type=float, default=0.3)
-    p.add_argument("--hi", type=float, default=2.0)
-    p.add_argument("--tol", type=float, default=0.05)
-    p.add_argument("--device", default="cpu")
+    p.add_argument("--schemes", type=variant_or_all_arg, nargs="+", default=["all"], help="scheme or scheme+muscl labels, or 'all'")
+    p.add_argument("--resolution", type=at_least(int, 2, "H/dx"), default=6)
+    p.add_argument("--end", type=positive(), default=0.003, help="simulated time per probe run [s]")
+    p.add_argument("--lo", type=positive(), default=0.3)
+    p.add_argument("--hi", type=positive(), default=2.0)
+    p.add_argument("--tol", type=positive(), default=0.05)
+    p.add_argument("--device", type=device_arg, default="cpu")
     p.add_argument("--output", default="out/cfl_limit")
     p.add_argument("--midpoint-gradients", default="fresh", choices=MIDPOINT_GRADIENTS,
                    help="solver.midpoint_gradients of every probe (default fresh)")
     p.add_argument("--verbose", action="store_true", help="show the runs' progress lines")
     args = p.parse_args()
+    if not args.lo < args.hi:
+        p.error("--lo must be below --hi (the bracket of Courant numbers)")
     wp.config.quiet = True
-    labels = ([f"{s}+{m}" if m != "none" else s for s, ms in MUSCL_OPTIONS.items() for m in ms]
-              if args.schemes == ["all"] else args.schemes)
+    every = [f"{s}+{m}" if m != "none" else s for s, ms in MUSCL_OPTIONS.items() for m in ms]
+    labels = list(dict.fromkeys(v for s in args.schemes for v in (every if s == "all" else [s])))
     spec = {"case": BEAM, "device": args.device, "output": Path(args.output), "max_wall_s": 170.0}
     (spec["output"] / "runs").mkdir(parents=True, exist_ok=True)
     log = (lambda m: print(m, file=sys.stderr, flush=True)) if args.verbose else (lambda m: None)

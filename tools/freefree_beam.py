@@ -14,6 +14,8 @@ import argparse
 import numpy as np
 import warp as wp
 
+from benchlib import at_least, device_arg, positive
+from warpsph.case import CaseError
 from warpsph.model import FREE, Material, Model, State
 from warpsph.report import zero_crossings
 from warpsph.schemes import get_scheme
@@ -22,15 +24,19 @@ from warpsph.solver import Solver
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--resolution", type=int, default=6)
-    p.add_argument("--h-over-dx", type=float, default=1.5)
+    p.add_argument("--resolution", type=at_least(int, 2, "H/dx"), default=6)
+    p.add_argument("--h-over-dx", type=positive(), default=1.5)
     p.add_argument("--scheme", default="delta")
     p.add_argument("--muscl", default="none")
     p.add_argument("--gradient", default="linear", help="linear | quadratic")
     p.add_argument("--momentum", default="paper", help="paper | consistent")
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--cfl", type=float, default=0.3)
+    p.add_argument("--device", type=device_arg, default="cpu")
+    p.add_argument("--cfl", type=positive(), default=0.3)
     a = p.parse_args()
+    try:
+        scheme = get_scheme(a.scheme, a.muscl, a.gradient, a.momentum)
+    except (CaseError, ValueError) as exc:
+        p.error("; ".join(exc.problems) if isinstance(exc, CaseError) else str(exc))
     wp.config.quiet = True
     steel = Material("steel", 7800.0, 200e9, 0.3)
     L, H = 0.5, 0.04
@@ -47,7 +53,7 @@ def main():
     v[:, 1] = 0.3 * mode(x[:, 0]) / mode(L)
     st, other = model.state(v=v), State(model.n_total, model.device)
     other.assign(st)
-    solver = Solver(model, get_scheme(a.scheme, a.muscl, a.gradient, a.momentum), cfl=a.cfl)
+    solver = Solver(model, scheme, cfl=a.cfl)
     dt = solver.stable_dt(st)
     solver.set_dt(dt)
     T = 2 * np.pi / (k * k * np.sqrt(steel.plane_strain_modulus * H**3 / 12 / (steel.density * H)))

@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import warp as wp  # noqa: E402
 
 import bench  # noqa: E402
-from benchlib import device_name  # noqa: E402
+from benchlib import device_arg, device_name, output_arg, variant_arg  # noqa: E402
 from warpsph.integrate import make_advance  # noqa: E402
 from warpsph.interactions import launch_rates  # noqa: E402
 from warpsph.renormalisation import launch_renormalise  # noqa: E402
@@ -70,13 +70,13 @@ def pass_times(label: str, size: int, device, reps: int, both: bool = False) -> 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--device", default="cpu")
+    p.add_argument("--device", type=device_arg, default="cpu")
     p.add_argument("--size", type=int, default=20000, help="particles in the block (default 20 000)")
-    p.add_argument("--variants", nargs="+", default=["delta", "riemann_sigma+test1", "riemann_p+pu"])
+    p.add_argument("--variants", type=variant_arg, nargs="+", default=["delta", "riemann_sigma+test1", "riemann_p+pu"])
     p.add_argument("--reps", type=int, default=40, help="launches per pass; the fastest is kept (default 40)")
     p.add_argument("--both", action="store_true", help="time the one-material and the general loops "
                    "(LoopBuild.one_material on and off; the block has one material), launches interleaved")
-    p.add_argument("--json", help="also write the rows here")
+    p.add_argument("--json", type=output_arg, help="also write the rows here")
     args = p.parse_args(argv)
     if args.reps < 1 or args.size < 4:
         p.error("--reps must be >= 1 and --size >= 4")

@@ -31,9 +31,9 @@ from pathlib import Path
 import warp as wp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import variant_scheme  # noqa: E402
+from benchlib import at_least, variant_arg, variant_scheme  # noqa: E402
 from warpsph.interactions import rates_kernel  # noqa: E402
-from warpsph.neighbours import LoopBuild  # noqa: E402
+from warpsph.neighbours import LANE_OPTIONS, LoopBuild  # noqa: E402
 from warpsph.renormalisation import renormalise_kernel  # noqa: E402
 from warpsph.schemes import MUSCL_OPTIONS  # noqa: E402
 
@@ -104,15 +104,17 @@ def kernel_attributes(kernel, block_dim: int, arch: int, workdir: Path, cuobjdum
 def main(argv=None):
     variants = [s if m == "none" else f"{s}+{m}" for s, ms in MUSCL_OPTIONS.items() if s != "plain" for m in ms]
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--variants", nargs="+", default=variants)
-    p.add_argument("--lanes", type=int, nargs="+", default=[1])
-    p.add_argument("--max-registers", type=int, nargs="+", default=[0], help="register caps; 0: the compiler's choice")
+    p.add_argument("--variants", type=variant_arg, nargs="+", default=variants)
+    p.add_argument("--lanes", type=int, choices=LANE_OPTIONS, nargs="+", default=[1])
+    p.add_argument("--max-registers", type=int, nargs="+", default=[0], help="register caps in 16..255; 0: the compiler's choice")
     p.add_argument("--fast-math", action="store_true")
     p.add_argument("--one-material", action="store_true",
                    help="build the loops of a one-material model (LoopBuild.one_material, as the Solver does for one)")
     p.add_argument("--arch", type=int, default=90, help="compute capability x 10 (default 90: H100/H200)")
     p.add_argument("--cuobjdump", help="path of cuobjdump: adds the SASS instructions of each pair loop")
     args = p.parse_args(argv)
+    if any(c and not 16 <= c <= 255 for c in args.max_registers):
+        p.error("--max-registers: each cap is 0 (none) or in 16..255")
     wp.config.quiet = True
     wp.init()
     print(f"sm_{args.arch}, blocks of LoopBuild.block_dim threads (128; 32 at 32 lanes), warp {wp.__version__}"

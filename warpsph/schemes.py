@@ -45,8 +45,10 @@ def parse_variant(label: str):
     """``scheme[+muscl][:gradient,momentum]`` -> (scheme, muscl, gradient, momentum)."""
     base, _, opts = label.partition(":")
     scheme, _, muscl = base.partition("+")
-    gradient, momentum = opts.split(",") if opts else ("linear", "paper")
-    return scheme, muscl or "none", gradient, momentum
+    parts = opts.split(",") if opts else ["linear", "paper"]
+    if len(parts) != 2:
+        raise ValueError(f"variant {label!r}: after ':' give gradient,momentum (e.g. delta:quadratic,consistent)")
+    return scheme, muscl or "none", parts[0], parts[1]
 
 
 def variant_label(scheme: str, muscl: str = "none", gradient: str = "linear", momentum: str = "paper") -> str:
