@@ -25,12 +25,14 @@
 #   tools/gpu_session.sh item23min    under 3.5 minutes: the 1 M block only, now and bench_head/, fresh and step_start,
 #                                  and the one-material pass times of riemann_sigma+test1
 #   tools/gpu_session.sh item19short  about 5 minutes: item19 without the fast-math and register-cap rows
+#   tools/gpu_session.sh target    under 2 minutes: the issue-7 target row alone, riemann_sigma+test1 on the 1 M block,
+#                                  fresh and step_start (for a lease with little time left)
 #   tools/gpu_session.sh fastacc   under 9 minutes: beam accuracy rows (ghost clamp, H/dx $RES, default 20) with exact
 #                                  and fast math (solver.fast_math), delta, riemann_sigma+test1 and riemann_p+pu
 #   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
 #                                  (default 40; resumable table)
 set -u
-PHASES="scarce first open item19 lanes ncu order tests bench item23min item19short fastacc accuracy"
+PHASES="scarce first open item19 lanes ncu order tests bench item23min item19short target fastacc accuracy"
 if [[ " $PHASES " != *" ${1:-tests} "* ]]; then  # before nvidia-smi: a typo must not cost a GPU call
   echo "gpu_session.sh: unknown phase '${1:-}'; one of: $PHASES" >&2
   exit 2
@@ -146,6 +148,9 @@ item19short)
     -k "cuda and (cooperative or step_start or graph or fused or muscl or fluid or views or material)" \
     tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_records.py 2>&1 \
     | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
+target)
+  timeout 110 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients fresh step_start --budget-s 80 \
+    --json "$OUT/bench_target.json" 2>&1 | tee "$OUT/bench_target.txt" ;;
 fastacc)
   for m in exact fast; do  # the accuracy rows with CUDA's approximate division and square root beside exact
     timeout 280 python3 tools/beam_accuracy.py --device cuda:0 --clamp ghosts --resolutions ${RES:-20} --math $m \
