@@ -20,7 +20,7 @@ import math
 import re
 import sys
 import time as _time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
@@ -175,10 +175,6 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
     problem = sim.guard.check()
     if problem is None:
         writer.snapshot(sim.a, t0)
-        writer.probes(sim.probes)
-        # a checkpoint with the first snapshot: a run killed (SIGKILL) before its first scheduled one resumes
-        writer.checkpoint(sim.a, replace(progress, n_probe_rows=len(sim.probes.times), n_snapshots=writer.n_snap,
-                                         guard_samples=sim.guard.samples, guard_reference=sim.guard.reference_energy()))
     return _loop(sim, writer, progress, out, str(dev), log, problem)
 
 
@@ -270,6 +266,8 @@ def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, 
     status, signum = ("ok", 0) if problem is None else (f"failed: {problem}", 0)
     wall_before, step0, time0 = pr.wall_time_s, pr.step, pr.time
     start = last_report = _time.perf_counter()
+    if problem is None and pr.step == 0:  # with the first snapshot: a run killed (SIGKILL) before its first
+        save_checkpoint()                 # scheduled checkpoint resumes from the start
     try:
         with Interrupts() as stop:
             while problem is None and pr.time < t_end * (1 - 1e-9):
