@@ -1,4 +1,5 @@
-"""Timing helpers shared by the benchmark tools (tools/bench.py, tools/bench_beam.py).
+"""Timing helpers shared by the benchmark tools (tools/bench.py, tools/bench_beam.py), and the argument
+types the tools' parsers check their input with (variant labels, devices, bounds, output files).
 
 ``measure(run, device)`` times ``run(n)`` (n repetitions of the measured work, e.g.
 ``Solver.advance`` over n steps) between two device synchronisations. Without a fixed
@@ -34,7 +35,7 @@ def variant_arg(text: str) -> str:
     """A variant label scheme[+muscl][:gradient,momentum] that names a scheme (else an argparse error)."""
     try:
         variant_scheme(text)
-    except Exception as exc:  # noqa: BLE001 (parse_variant and get_scheme raise ValueError or CaseError)
+    except (CaseError, ValueError) as exc:  # parse_variant raises ValueError, get_scheme CaseError
         msg = "; ".join(exc.problems) if isinstance(exc, CaseError) else str(exc)
         raise argparse.ArgumentTypeError(f"{text!r}: not a variant (scheme[+muscl][:gradient,momentum]): {msg}")
     return text
