@@ -83,3 +83,23 @@ def test_bad_variant_is_reported(long_run, tmp_path, capsys):
     assert "long_run: error:" in err and "test9" in err
     assert not (tmp_path / "t.jsonl").exists()  # nothing ran: every variant is checked first
     assert long_run.main(_args(tmp_path, "--variants", "delta:quadratic")) == 2
+
+
+def test_a_run_file_another_process_writes_is_left_alone(long_run, tmp_path):
+    """A second long_run of the same variant must not take a run file that another process holds open for
+    writing (HDF5's lock) for an unreadable one and start it over, which destroyed the first run's file."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "busy.h5"
+    code = ("import sys, time, h5py; f = h5py.File(sys.argv[1], 'w'); f.attrs['status'] = 'running'; f.flush(); "
+            "print('open', flush=True); time.sleep(30)")
+    holder = subprocess.Popen([sys.executable, "-c", code, str(path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "open"
+        with pytest.raises(warpsph.case.CaseError, match="open for writing by another process"):
+            long_run._continuable(path)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert path.stat().st_size > 0

@@ -112,6 +112,8 @@ def _continuable(path: Path) -> str:
             status = str(f.attrs.get("status", ""))
             complete = bool(f.attrs.get("complete", False))
             ckpt = "checkpoint" in f and len(f["checkpoint"]) > 0
+    except BlockingIOError:  # HDF5's file lock: another process writes it right now
+        raise CaseError(f"{path} is open for writing by another process (a long_run of the same variant?)") from None
     except OSError:
         return "new"  # unreadable (killed while the file was created): start over
     if complete or status.startswith("failed"):
