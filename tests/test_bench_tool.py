@@ -75,6 +75,7 @@ def test_pass_times_both_loops(monkeypatch, tmp_path):
     (["--lanes", "3"], "invalid choice: 3"),
     (["--device", "cpu", "--lanes", "1", "8"], "the CPU runs one thread per particle"),
     (["--bandwidth", "-1"], "must be > 0"),
+    (["--sizes", "--beam"], "nothing to run"),
 ])
 def test_bad_arguments_stop_before_any_row(bench, tmp_path, capsys, args, needle):
     """Every argument is checked before the first point runs: one argparse error line, exit 2, no JSON."""
@@ -88,3 +89,13 @@ def test_the_json_folder_is_created(bench, tmp_path):
     out = tmp_path / "not" / "yet" / "bench.json"
     bench.main(["--device", "cpu", "--sizes", "--steps", "2", "--beam", "4", "--schemes", "delta", "--json", str(out)])
     assert json.loads(out.read_text())["rows"]
+
+
+def test_points_past_the_budget_are_listed(bench, tmp_path):
+    """A block size whose baseline falls past --budget-s lists its variants as skipped too."""
+    out = tmp_path / "b.json"
+    bench.main(["--device", "cpu", "--sizes", "600", "--beam", "--schemes", "delta", "riemann_p", "--steps", "2",
+                "--budget-s", "1e-9", "--json", str(out)])
+    data = json.loads(out.read_text())
+    assert data["rows"] == [] and len(data["skipped"]) == 3
+    assert [s.split()[1] for s in data["skipped"]] == ["baseline", "delta", "riemann_p"]

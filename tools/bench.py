@@ -326,7 +326,7 @@ def plan(args):
     points = {n: list(labels) for n in sizes}
     for n in full_sizes:
         points.setdefault(n, []).extend(v for v in labels if v in args.full and v not in points[n])
-    return labels, dict(sorted(points.items()))
+    return labels, {n: v for n, v in sorted(points.items()) if v}  # no baseline without a variant to compare
 
 
 def parse_args(argv):
@@ -365,6 +365,10 @@ def parse_args(argv):
     args = p.parse_args(argv)
     if args.steps is not None and (args.steps < 2 or args.steps % 2):
         p.error("--steps must be even and >= 2")
+    _, points = plan(args)
+    if not points and not (args.beam and set(args.orders) - {"shuffled"}):
+        p.error("nothing to run: no block size with a variant, and no beam resolution in a beam order "
+                "(--orders shuffled is block only)")
     if not wp.get_device(args.device).is_cuda and max(args.lanes + (args.block_lanes or [])) > 1:
         p.error("--lanes/--block-lanes above 1: the CPU runs one thread per particle (its rows would repeat)")
     return args
@@ -393,10 +397,9 @@ def run_points(args, dev, bw, emit, out_of_time):
                                 resolution=res, order=order))
     for n, variants in points.items():
         for order in args.orders:
-            if out_of_time(f"block baseline N={n} {order}"):
-                continue
-            model = block_model(n, dev, order)
-            base = emit(baseline_row("block", model, args, bw, order=order))
+            if not out_of_time(f"block baseline N={n} {order}"):  # if late, so is every variant after it (listed)
+                model = block_model(n, dev, order)
+                base = emit(baseline_row("block", model, args, bw, order=order))
             for label, lanes, build in itertools.product(variants, args.block_lanes or args.lanes, builds(args)):
                 if not out_of_time(f"block {label} N={n} {order} lanes={lanes} {build}"):
                     emit(solver_row("block", label, *block_solver(model, label, args.skin, lanes, not args.no_graph,
