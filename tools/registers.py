@@ -31,7 +31,7 @@ from pathlib import Path
 import warp as wp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import at_least, variant_arg, variant_scheme  # noqa: E402
+from benchlib import variant_arg, variant_scheme  # noqa: E402
 from warpsph.interactions import rates_kernel  # noqa: E402
 from warpsph.neighbours import LANE_OPTIONS, LoopBuild  # noqa: E402
 from warpsph.renormalisation import renormalise_kernel  # noqa: E402

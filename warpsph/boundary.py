@@ -28,7 +28,7 @@ import functools
 
 import warp as wp
 
-from .fields import Fields, mat42
+from .fields import Fields
 from .model import MaterialProps
 from .stress import eos_pressure
 
