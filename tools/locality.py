@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import h5py
 import numpy as np
+
+from warpsph.case import CaseError
+from warpsph.output import check_run_file
 
 WARP = 32
 SECTOR = 8  #: float32 values per 32-byte sector
@@ -50,11 +52,11 @@ def main(argv=None):
     p.add_argument("run", help="a run's HDF5 file (with snapshots)")
     p.add_argument("--shuffled", action="store_true", help="also the first snapshot in random order")
     a = p.parse_args(argv)
-    if not Path(a.run).is_file() or not h5py.is_hdf5(a.run):
-        p.error(f"{a.run}: not found or not an HDF5 run file")
+    try:
+        check_run_file(a.run, "locality", probes=False, prefix=False)
+    except CaseError as exc:
+        p.error("; ".join(exc.problems))
     with h5py.File(a.run, "r") as f:
-        if "info.h" not in f.attrs or "snapshots" not in f:
-            p.error(f"{a.run}: not a warpsph run file (no info.h attribute or snapshots)")
         radius = 2.0 * float(f.attrs["info.h"])
         snaps = sorted(f["snapshots"].keys(), key=int)
         if not snaps:

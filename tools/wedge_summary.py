@@ -23,6 +23,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from warpsph.case import CaseError
+from warpsph.output import check_run_file
 from warpsph.wedge import (PRESSURE_X, static_midspan_deflection, wagner_expansion_speed, wagner_keel_pressure,
                            wagner_spray_root_pressure)
 
@@ -123,31 +125,19 @@ def plot_histories(paths, png):
     return Path(png)
 
 
-def _scene(path) -> str | None:
-    """The scene of a run file, None if ``path`` is not one."""
-    if not h5py.is_hdf5(path):
-        return None
-    with h5py.File(path, "r") as f:
-        return json.loads(f.attrs["case_data"]).get("case", {}).get("scene") if "case_data" in f.attrs else None
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("files", nargs="+")
     p.add_argument("--json", help="write the probe histories and summaries here")
     p.add_argument("--plot", metavar="PNG", help="draw the probe histories of every file (paper fig. 8)")
     a = p.parse_args(argv)
-    missing = [f for f in a.files if not Path(f).is_file()]
-    if missing:
-        for f in missing:
-            print(f"wedge_summary: error: file not found: {f}", file=sys.stderr)
+    try:
+        for f in a.files:
+            check_run_file(f, "wedge_summary", scene="wedge", prefix=False)
+    except CaseError as exc:
+        for line in exc.problems:
+            print(f"wedge_summary: error: {line}", file=sys.stderr)
         return 2
-    for f in a.files:
-        scene = _scene(f)
-        if scene != "wedge":
-            print(f"wedge_summary: error: {f} is {'a ' + scene + ' run' if scene else 'not a warpsph run file'}; "
-                  "wedge_summary reads wedge runs", file=sys.stderr)
-            return 2
     for target in (a.json, a.plot):  # out/ is not in a fresh clone
         if target:
             Path(target).parent.mkdir(parents=True, exist_ok=True)

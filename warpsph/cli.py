@@ -99,32 +99,11 @@ def _run(args) -> int:
     return 0 if result.status == "ok" else EXIT_FAILED
 
 
-def _run_file(path, command: str, scene: str | None = None, probes: bool = True):
-    """CaseError unless ``path`` is a warpsph run file (of ``scene``, if given; with probe rows if ``probes``)."""
-    import json
-
-    import h5py
-
-    from .case import CaseError
-
-    _files_exist([path])
-    if not h5py.is_hdf5(path):
-        raise CaseError(f"{command}: {path} is not an HDF5 file (a warpsph run file is)")
-    with h5py.File(path, "r") as f:
-        if "case_data" not in f.attrs:
-            raise CaseError(f"{command}: {path} is not a warpsph run file (no case_data attribute)")
-        got = json.loads(f.attrs["case_data"]).get("case", {}).get("scene")
-        if scene is not None and got != scene:
-            hint = "; for the wedge: python tools/wedge_summary.py FILE" if got == "wedge" else ""
-            raise CaseError(f"{command}: {path} is a {got} run; {command} reads {scene} runs{hint}")
-        if probes and "time" not in f.get("probes", {}):
-            raise CaseError(f"{command}: {path} holds no probe rows (the run stopped before it wrote any)")
-
-
 def _report(args) -> int:
+    from .output import check_run_file
     from .report import format_report, report, to_json
 
-    _run_file(args.file, "report", scene="beam")
+    check_run_file(args.file, "report", scene="beam")
     m = report(args.file)
     print(to_json(m) if args.json else format_report(m))
     return 0
@@ -132,8 +111,9 @@ def _report(args) -> int:
 
 def _export(args) -> int:
     from .export import export_vtk
+    from .output import check_run_file
 
-    _run_file(args.file, "export", probes=False)
+    check_run_file(args.file, "export", probes=False)
     pvd = export_vtk(args.file, args.vtk)
     print(f"wrote {pvd}", file=sys.stderr)
     return 0
@@ -161,10 +141,11 @@ def _sweep(args) -> int:
 
 
 def _stability(args) -> int:
+    from .output import check_run_file
     from .report import to_json
     from .stability import assess_file
 
-    _run_file(args.file, "stability")
+    check_run_file(args.file, "stability")
     a = assess_file(args.file)
     if args.json:
         print(to_json(a.to_dict()))
@@ -205,10 +186,11 @@ def _chart(args) -> int:
 
 
 def _render(args) -> int:
+    from .output import check_run_file
     from .render import render
 
     for f in args.files:
-        _run_file(f, "render", probes=False)
+        check_run_file(f, "render", probes=False)
     used = render(args.files, args.field, args.time, args.out, clim=args.clim, backend=args.backend, solid=args.solid)
     print(f"{args.out} ({used})")
     return 0

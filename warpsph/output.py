@@ -31,12 +31,38 @@ last flush and at least one complete checkpoint once the first one has been writ
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import h5py
 import numpy as np
 
 from . import __version__
 from . import checkpoint as ckpt
+
+
+def check_run_file(path, command: str, scene: str | None = None, probes: bool = True, prefix: bool = True):
+    """CaseError unless ``path`` is a warpsph run file (of ``scene``, if given; with probe rows if ``probes``).
+    ``command`` is what reads the file (a CLI command, a tool), named in the message and, with ``prefix``,
+    opening it."""
+    from .case import CaseError
+
+    def refuse(msg):
+        raise CaseError(f"{command}: {msg}" if prefix else msg)
+
+    path = Path(path)
+    if not path.is_file():
+        refuse(f"file not found: {path}")
+    if not h5py.is_hdf5(path):
+        refuse(f"{path} is not an HDF5 file (a warpsph run file is)")
+    with h5py.File(path, "r") as f:
+        if "case_data" not in f.attrs:
+            refuse(f"{path} is not a warpsph run file (no case_data attribute)")
+        got = json.loads(f.attrs["case_data"]).get("case", {}).get("scene")
+        if scene is not None and got != scene:
+            hint = "; for the wedge: python tools/wedge_summary.py FILE" if got == "wedge" else ""
+            refuse(f"{path} is a {got} run; {command} reads {scene} runs{hint}")
+        if probes and "time" not in f.get("probes", {}):
+            refuse(f"{path} holds no probe rows (the run stopped before it wrote any)")
 
 
 class Writer:
