@@ -52,6 +52,17 @@ def test_every_problem_is_listed(capsys, tmp_path):
     assert "material.density" in err and "solver.alpha" in err and "[foo]" in err
 
 
+def test_consistency_checks_run_beside_a_type_error(capsys):
+    """muscl against scheme and the output intervals are checked although another key is out of range;
+    the fixed-dt check that needs the broken material is skipped, not crashed."""
+    rc = main(["run", BEAM, "--set", "material.youngs_modulus=-1", "--set", "solver.muscl=test1",
+               "--set", "time.snapshot_interval=1e-9", "--set", "time.dt=1e-9"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "Traceback" not in err
+    assert "material.youngs_modulus" in err and "solver.muscl = 'test1'" in err and "time.snapshot_interval" in err
+    assert "acoustic limit" not in err
+
+
 def test_console_script_has_no_traceback(tmp_path):
     p = subprocess.run([sys.executable, "-m", "warpsph.cli", "run", BEAM, "--set", "material.poisson_ratio=0.7"],
                        capture_output=True, text=True)

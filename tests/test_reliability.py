@@ -310,6 +310,13 @@ def test_resume_refusals_and_extension(reference, tmp_path, capsys):
     assert "already reached time.end" in capsys.readouterr().err
     assert main(["run", "--resume", str(done), "--set", "solver.cfl=0.2"]) == 2
     assert "cannot change on --resume" in capsys.readouterr().err
+    # every problem at once: a bad device, two keys that cannot change, a malformed item
+    assert main(["run", "--resume", str(done), "--device", "gpu", "--set", "solver.cfl=0.2",
+                 "--set", "solver.alpha=0.3", "--set", "time.end"]) == 2
+    err = capsys.readouterr().err
+    for needle in ("--device 'gpu'", "solver.cfl: cannot change", "solver.alpha: cannot change",
+                   "--set time.end: expected"):
+        assert needle in err, needle
     assert main(["run", "--resume", str(tmp_path / "nope.h5")]) == 2
     assert "not found" in capsys.readouterr().err
     (tmp_path / "junk.h5").write_text("not hdf5")

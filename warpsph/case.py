@@ -216,10 +216,9 @@ def _check_section(sec: str, given, keys: dict, out: dict, problems: list):
         out[k] = v
 
 
-def _check_time(out: dict, acoustic) -> list:
-    """Output intervals against the run length and the probe interval; fixed dt against the CFL limit."""
-    t, s = out["time"], out["solver"]
-    problems = []
+def _check_intervals(out: dict) -> list:
+    """Output intervals against the run length and the probe interval."""
+    t, problems = out["time"], []
     if t["probe_interval"] > t["end"]:
         problems.append("time.probe_interval is longer than time.end")
     for k in ("snapshot_interval", "checkpoint_interval"):
@@ -227,17 +226,24 @@ def _check_time(out: dict, acoustic) -> list:
             problems.append(f"time.{k} = {t[k]:g} s is shorter than time.probe_interval = {t['probe_interval']:g} s "
                             "(outputs happen at the first probe time on or after each scheduled time); use 0 or at least the "
                             "probe interval")
-    if t["dt"] > 0:
-        if t["dt"] > 0.5 * t["probe_interval"]:
-            problems.append(f"time.dt = {t['dt']:g} s must be at most half of time.probe_interval "
-                            f"({0.5 * t['probe_interval']:g} s): a probe interval holds an even number of steps")
-        if acoustic is not None and not t["dt_beyond_cfl"]:
-            h, c = acoustic(out)
-            limit = s["cfl"] * h / c
-            if t["dt"] > limit * (1 + 1e-9):
-                problems.append(f"time.dt = {t['dt']:g} s exceeds the acoustic limit solver.cfl h / c_l = "
-                                f"{s['cfl']:g} x {h:.4g} m / {c:.5g} m/s = {limit:.4g} s (time.dt_beyond_cfl = true "
-                                "accepts it, for stability studies)")
+    return problems
+
+
+def _check_dt(out: dict, acoustic) -> list:
+    """A fixed dt against the probe interval and the CFL limit."""
+    t, s, problems = out["time"], out["solver"], []
+    if t["dt"] <= 0:
+        return problems
+    if t["dt"] > 0.5 * t["probe_interval"]:
+        problems.append(f"time.dt = {t['dt']:g} s must be at most half of time.probe_interval "
+                        f"({0.5 * t['probe_interval']:g} s): a probe interval holds an even number of steps")
+    if acoustic is not None and not t["dt_beyond_cfl"]:
+        h, c = acoustic(out)
+        limit = s["cfl"] * h / c
+        if t["dt"] > limit * (1 + 1e-9):
+            problems.append(f"time.dt = {t['dt']:g} s exceeds the acoustic limit solver.cfl h / c_l = "
+                            f"{s['cfl']:g} x {h:.4g} m / {c:.5g} m/s = {limit:.4g} s (time.dt_beyond_cfl = true "
+                            "accepts it, for stability studies)")
     return problems
 
 
@@ -254,6 +260,36 @@ def _check_hooks(out: dict, schema: dict, path: Path | None) -> list:
             probe.hook(dotted)
         except CaseError as exc:
             problems += [p for p in exc.problems if p not in problems]
+    return problems
+
+
+class _AlreadyReported(KeyError):
+    """A consistency check read a key whose own problem is already listed."""
+
+
+class _Reported(dict):
+    """A section of checked values; a key that failed its own check raises :class:`_AlreadyReported`."""
+
+    def __missing__(self, key):
+        raise _AlreadyReported(key)
+
+
+def _check_muscl(out: dict) -> list:
+    s = out["solver"]
+    if s["muscl"] in MUSCL_OPTIONS[s["scheme"]]:
+        return []
+    return [f"solver.muscl = {s['muscl']!r} is not available for scheme {s['scheme']!r}; "
+            f"choose one of {', '.join(MUSCL_OPTIONS[s['scheme']])}"]
+
+
+def _check_gradient(out: dict) -> list:
+    s, problems = out["solver"], []
+    if s["gradient"] == "quadratic" and s["scheme"] not in QUADRATIC_SCHEMES:
+        problems.append(f"solver.gradient = 'quadratic' is available for scheme {' or '.join(QUADRATIC_SCHEMES)} "
+                        f"only (docs/PHYSICS.md)")
+    if s["gradient"] == "quadratic" and s["cfl"] > QUADRATIC_MAX_CFL:
+        problems.append(f"solver.cfl = {s['cfl']} is above {QUADRATIC_MAX_CFL}, the measured stability limit "
+                        f"with solver.gradient = 'quadratic'")
     return problems
 
 
@@ -288,20 +324,18 @@ def validate(raw: dict, overrides: dict | None = None, path: Path | None = None,
         given = data.get(sec)
         _check_section(sec, given if isinstance(given, dict) or given is None else {}, keys, out[sec], problems)
 
-    if not problems:
-        s = out["solver"]
-        if s["muscl"] not in MUSCL_OPTIONS[s["scheme"]]:
-            problems.append(f"solver.muscl = {s['muscl']!r} is not available for scheme {s['scheme']!r}; "
-                            f"choose one of {', '.join(MUSCL_OPTIONS[s['scheme']])}")
-        if s["gradient"] == "quadratic" and s["scheme"] not in QUADRATIC_SCHEMES:
-            problems.append(f"solver.gradient = 'quadratic' is available for scheme {' or '.join(QUADRATIC_SCHEMES)} "
-                            f"only (docs/PHYSICS.md)")
-        if s["gradient"] == "quadratic" and s["cfl"] > QUADRATIC_MAX_CFL:
-            problems.append(f"solver.cfl = {s['cfl']} is above {QUADRATIC_MAX_CFL}, the measured stability limit "
-                            f"with solver.gradient = 'quadratic'")
-        problems += SCENES[scene].check(out)
-        problems += _check_time(out, SCENES[scene].acoustic)
-        problems += _check_hooks(out, schema, path)
+    # a check that reads a key already reported (absent from ``out``) is skipped; the others still run
+    acoustic = SCENES[scene].acoustic if scene is not None else None
+    checks = [_check_muscl, _check_gradient, _check_intervals, lambda o: _check_dt(o, acoustic),
+              lambda o: _check_hooks(o, schema, path)]
+    if scene is not None:
+        checks.insert(2, SCENES[scene].check)
+    checked = {sec: _Reported(keys) for sec, keys in out.items()}
+    for check in checks:
+        try:
+            problems += check(checked)
+        except _AlreadyReported:
+            pass
     if problems:
         raise CaseError(problems)
     if overrides:

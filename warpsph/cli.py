@@ -78,21 +78,19 @@ def _run(args) -> int:
         raise CaseError("run: give either a case file or --resume FILE")
     if args.resume and args.out:
         raise CaseError("--out: a resumed run appends to its own file; drop --out")
-    problems, case = [], None
+    problems = []
     overrides = parse_overrides(args.overrides, problems)
-    try:
-        if args.case:
-            case = load_case(args.case, overrides)
-    except CaseError as exc:
-        problems += exc.problems
-    if args.device is not None or args.case:
-        problems += device_problems(args.device or "cpu")
-    if problems:
-        raise CaseError(problems)
     graph = False if args.no_graph else None
-    if args.resume:
-        result = resume(args.resume, device=args.device, overrides=overrides, use_graph=graph)
+    if args.resume:  # it checks the overrides and the device against the run file, with these problems
+        result = resume(args.resume, device=args.device, overrides=overrides, use_graph=graph, problems=problems)
     else:
+        try:
+            case = load_case(args.case, overrides)
+        except CaseError as exc:
+            problems += exc.problems
+        problems += device_problems(args.device or "cpu")
+        if problems:
+            raise CaseError(problems)
         result = run(case, device=args.device or "cpu", out=args.out, use_graph=graph)
     if result.signal:
         return 128 + result.signal

@@ -182,40 +182,49 @@ def _resumed_case(attrs, overrides) -> Case:
     stored = json.loads(attrs["case_data"])
     path = Path(attrs["case_path"]) if attrs.get("case_path") else None
     case = validate(stored, overrides, path, str(attrs["case"]))
-    for sec, keys in case.data.items():
-        for k, v in keys.items():
-            if f"{sec}.{k}" not in RESUME_KEYS and stored.get(sec, {}).get(k, v) != v:
-                raise CaseError(f"--set {sec}.{k}: cannot change on --resume (only {', '.join(RESUME_KEYS)})")
+    fixed = [f"--set {sec}.{k}: cannot change on --resume (only {', '.join(RESUME_KEYS)})"
+             for sec, keys in case.data.items() for k, v in keys.items()
+             if f"{sec}.{k}" not in RESUME_KEYS and stored.get(sec, {}).get(k, v) != v]
+    if fixed:
+        raise CaseError(fixed)
     return case
 
 
 def resume(path, device: str | None = None, overrides: dict | None = None, log=None,
-           use_graph: bool | None = None) -> RunResult:
+           use_graph: bool | None = None, problems: list | None = None) -> RunResult:
     """Continue the run in ``path`` from its last checkpoint, appending to the same file.
 
     ``device`` defaults to the one the run was started on; ``overrides`` may change only
-    :data:`RESUME_KEYS` (e.g. a later ``time.end`` to extend a finished run).
+    :data:`RESUME_KEYS` (e.g. a later ``time.end`` to extend a finished run). ``problems``
+    found before (malformed ``--set`` items) are raised together with the overrides' and the device's.
     """
+    problems = list(problems or [])
     log = log if log is not None else _default_log
     path = Path(path)
     if not path.is_file():
-        raise CaseError(f"--resume: file not found: {path}")
+        raise CaseError(problems + [f"--resume: file not found: {path}"])
     try:
         with h5py.File(path, "r") as f:
             attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
             g = ckpt.latest(f)
             if g is None:
-                raise CaseError(f"--resume {path}: the file holds no complete checkpoint")
+                raise CaseError(problems + [f"--resume {path}: the file holds no complete checkpoint"])
             progress = ckpt.read_progress(g)
             if "case_data" not in attrs:
-                raise CaseError(f"--resume {path}: not a warpsph run file (no case_data attribute)")
-            case = _resumed_case(attrs, overrides)
+                raise CaseError(problems + [f"--resume {path}: not a warpsph run file (no case_data attribute)"])
             status = str(attrs.get("status", ""))
             if status.startswith("failed"):
-                raise CaseError(f"--resume {path}: the run failed ({status}); resuming would repeat it")
-            if progress.time >= case["time.end"] * (1 - 1e-9):
-                raise CaseError(f"--resume {path}: the run already reached time.end = {case['time.end']:g} s "
-                                "(extend it with --set time.end=...)")
+                raise CaseError(problems + [f"--resume {path}: the run failed ({status}); resuming would repeat it"])
+            try:
+                case = _resumed_case(attrs, overrides)
+                if progress.time >= case["time.end"] * (1 - 1e-9):
+                    problems.append(f"--resume {path}: the run already reached time.end = {case['time.end']:g} s "
+                                    "(extend it with --set time.end=...)")
+            except CaseError as exc:
+                problems += exc.problems
+            problems += device_problems(device or str(attrs["device"]))
+            if problems:
+                raise CaseError(problems)
             dev = resolve_device(device or str(attrs["device"]))
             sim = _build(case, dev, use_graph)
             ckpt.restore(g, sim.a)
@@ -228,7 +237,7 @@ def resume(path, device: str | None = None, overrides: dict | None = None, log=N
             sim.probes.restore(f["probes/time"][:rows],
                                np.stack([f["probes"][n][:rows] for n in sim.probes.names], axis=1))
     except OSError as exc:
-        raise CaseError(f"--resume {path}: cannot read the file: {exc}") from exc
+        raise CaseError(problems + [f"--resume {path}: cannot read the file: {exc}"]) from exc
     sim.guard.load(progress.guard_samples, progress.guard_reference)
     writer = Writer.reopen(path, sim.model, progress)
     if overrides:
