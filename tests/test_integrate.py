@@ -1,0 +1,40 @@
+"""The time stepper against exact motion: a stress-free block in uniform motion under a uniform body
+force. Every pair term vanishes between equal states, so each particle accelerates at g, and the
+midpoint (second-order) stepper is exact for constant acceleration: v = v0 + g t, u = v0 t + g t^2 / 2
+after any number of steps. A first-order position update (u advanced with the step-start velocity)
+is off by g t dt / 2, here 1/N of the g t^2 / 2 part."""
+
+import numpy as np
+import pytest
+
+from helpers import STEEL, block_model, lattice
+from warpsph.model import State
+from warpsph.schemes import MUSCL_OPTIONS, get_scheme
+from warpsph.solver import Solver
+
+VARIANTS = [(s, m) for s, ms in MUSCL_OPTIONS.items() for m in ms]
+
+
+@pytest.mark.parametrize("scheme,muscl", VARIANTS)
+def test_uniform_acceleration_is_integrated_exactly(device, scheme, muscl):
+    dx, n_steps = 1e-3, 20
+    g, v0 = np.array([3.0e5, -4.0e5]), np.array([1.0, 0.5])  # m/s^2 (large: g t^2 / 2 ~ v0 t), m/s
+    x = lattice(8, 6, dx)
+    model = block_model(x, dx, device, body_force=g)
+    a = model.state(v=np.tile(v0, (len(x), 1)))
+    b = State(model.n_total, model.device)
+    b.assign(a)
+    solver = Solver(model, get_scheme(scheme, muscl))
+    dt = solver.stable_dt(a)
+    solver.set_dt(dt)
+    solver.advance(a, b, n_steps)
+    t = n_steps * dt
+    u, v = a.u.numpy()[: len(x)].astype(np.float64), a.v.numpy()[: len(x)].astype(np.float64)
+    np.testing.assert_allclose(v, np.tile(v0 + g * t, (len(x), 1)), rtol=1e-5)
+    np.testing.assert_allclose(u, np.tile(v0 * t + 0.5 * g * t * t, (len(x), 1)), rtol=1e-5)
+    np.testing.assert_allclose(a.x.numpy()[: len(x)], x + u, rtol=0, atol=1e-7)
+    # at rest relative to each other, unstrained: the density and the stress stay as they were, but for
+    # round-off (the Riemann schemes' interface velocities differ from the mean in the last bits)
+    np.testing.assert_allclose(a.rho.numpy()[: len(x)], STEEL.density, rtol=1e-6)
+    s_tol = 1e-6 * STEEL.density * STEEL.cl * np.linalg.norm(v0)  # of the stress of a 1 m/s jump
+    assert np.abs(a.S.numpy()[: len(x)]).max() < s_tol and np.abs(a.p.numpy()[: len(x)]).max() < s_tol
