@@ -4,19 +4,12 @@ import numpy as np
 import pytest
 import warp as wp
 
-from helpers import STEEL, block_model, lattice
+from helpers import STEEL, block_model, exact, lattice, minmod_eq_48
 from warpsph.fields import mat42
 from warpsph.riemann import (muscl_pair, muscl_pair_vec2, muscl_pair_vec4, solve_pressure, solve_pressure_one, solve_stress,
                              solve_stress_one)
 from warpsph.schemes import MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_SCHEMES, get_scheme
 from warpsph.solver import Solver
-
-
-def exact(uL, sL, ZL, uR, sR, ZR):
-    """Solve the jump conditions s*-sL = ZL (u*-uL), sR-s* = -ZR (uR-u*) as a linear system."""
-    A = np.array([[-ZL, 1.0], [ZR, 1.0]])
-    b = np.array([sL - ZL * uL, sR + ZR * uR])
-    return np.linalg.solve(A, b)  # (u*, s*)
 
 
 @wp.kernel
@@ -172,11 +165,6 @@ def _muscl_pair_fields(v: wp.array(dtype=wp.mat22), gv: wp.array(dtype=wp.mat22)
     sL, sR = muscl_pair_vec4(wp.vec4(sig[k][0, 0], sig[k][1, 0], sig[k][2, 0], sig[k][3, 0]), gs[i],
                              wp.vec4(sig[k][0, 1], sig[k][1, 1], sig[k][2, 1], sig[k][3, 1]), gs[i + 1], d[k], mask)
     out_s[k] = mat42(sL[0], sR[0], sL[1], sR[1], sL[2], sR[2], sL[3], sR[3])
-
-
-def minmod_eq_48(a, b):
-    """Eq. 48 as the paper prints it (numpy)."""
-    return np.maximum(0.0, np.minimum(a, b)) + np.minimum(0.0, np.maximum(a, b))
 
 
 def test_muscl_pair_is_eq_46_to_48(device):
