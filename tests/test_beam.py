@@ -11,7 +11,8 @@ import warpsph
 from warpsph.beam_theory import BeamTheory
 from warpsph.report import beam_metrics, report
 
-BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
+ROOT = Path(__file__).resolve().parents[1]
+BEAM = ROOT / "cases" / "beam.toml"
 
 
 def _run(tmp_path, device, **over):
@@ -88,6 +89,37 @@ def test_metrics_on_exact_theory_signal():
     assert np.isclose(m["amplitude_ratio_per_period"], np.exp(-th.period / 0.2), rtol=2e-3)
     assert m["moment_rms_error"] < 1e-9
     assert np.isclose(th.period, 7.289e-3, rtol=2e-4)  # SPEC 7.1
+
+
+def test_theory_is_the_plane_strain_cantilever_mode():
+    """The reference every accuracy figure uses, against the beam equation written out: E' I w_xxxx = -rho H
+    w_tt (M_xx = rho H omega^2 w), M = E' I w_xx with E' = E / (1 - nu^2) and I = H^3 / 12, the clamp
+    (w = w_x = 0 at x = 0), the initial velocity of the case's hook (xi c f / f(L), c = sqrt(E / rho),
+    SPEC 7.1), and the period from the first root of 1 + cos(kL) cosh(kL) = 0, lambda_1 = 1.8751041
+    (Blevins, Formulas for Natural Frequency and Mode Shape, cantilever table; SPEC's k = 3.75 gives
+    kL = 1.875)."""
+    import importlib.util
+
+    E, nu, rho, L, H = 200e9, 0.3, 7800.0, 0.5, 0.04
+    th = BeamTheory(E, nu, rho, L, H, 3.75, -65e-6)
+    x, d, t = np.linspace(0.05, 0.45, 9), 1e-4, th.period / 4
+    second = lambda g: (g(x + d) - 2 * g(x) + g(x - d)) / d**2  # noqa: E731
+    np.testing.assert_allclose(second(lambda y: th.moment(y, t)), rho * H * th.omega**2 * th.deflection(x, t),
+                               rtol=1e-4)
+    np.testing.assert_allclose(th.moment(x, t), E / (1 - nu**2) * H**3 / 12 * second(lambda y: th.deflection(y, t)),
+                               rtol=1e-4)
+    assert abs(th.deflection(0.0, t)) < 1e-15 and abs(th.deflection(d, t)) < 1e-6 * abs(th.deflection(L, t))
+    spec = importlib.util.spec_from_file_location("beam_hooks", ROOT / "cases" / "beam_hooks.py")
+    hooks = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hooks)
+    keys = {"material.youngs_modulus": E, "material.density": rho, "geometry.length": L, "initial.k": 3.75,
+            "initial.xi": -65e-6}
+    v0 = hooks.first_mode_velocity(np.stack([x, 0 * x], 1), keys)[:, 1]
+    dt = 1e-9
+    np.testing.assert_allclose((th.deflection(x, dt) - th.deflection(x, 0.0)) / dt, v0, rtol=1e-5)
+    lam = 1.8751040687
+    omega = lam**2 / L**2 * np.sqrt(E / (1 - nu**2) * H**3 / 12 / (rho * H))
+    assert np.isclose(th.period, 2 * np.pi / omega, rtol=2e-4)
 
 
 @pytest.mark.parametrize("scheme,muscl,min_ratio", [("riemann_p", "pu", 0.85), ("riemann_sigma", "test1", 0.8),

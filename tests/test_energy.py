@@ -1,4 +1,5 @@
-"""The strain-energy probe: against the elastic energy of a uniformly strained block; older files without it."""
+"""The energy and stress probes: the strain energy of a uniformly strained block, the root moment and sigma_zz of a
+bent beam; older files without the strain-energy probe."""
 
 from pathlib import Path
 
@@ -66,3 +67,51 @@ def test_resume_of_a_file_without_the_strain_energy_probe_is_refused(tmp_path):
         del f["probes/strain_energy"]
     with pytest.raises(CaseError, match="no probe strain_energy"):
         resume(out, overrides={"time.end": 2e-4}, log=lambda m: None)
+
+
+def _bent_beam(device, moment):
+    """The H/dx = 6 beam scene in the plane-strain state of pure bending, sigma_xx = -M(x) y / I, sigma_yy = 0,
+    sigma_zz = nu sigma_xx (e_zz = 0); returns the scene, its state and the stresses."""
+    import warpsph
+    from warpsph.scenes import build_beam
+
+    case = warpsph.load_case(Path(__file__).resolve().parents[1] / "cases" / "beam.toml", {"geometry.resolution": 6})
+    scene = build_beam(case, device)
+    m = scene.model
+    n = m.n_real
+    x0 = m.x0.numpy()[:n].astype(np.float64)
+    H, nu = case["geometry.thickness"], case["material.poisson_ratio"]
+    sxx = -moment(x0[:, 0]) * x0[:, 1] / (H**3 / 12)
+    szz = nu * sxx
+    p = -(sxx + szz) / 3.0
+    state = m.state()
+    S = state.S.numpy()
+    S[:n, 0, 0], S[:n, 1, 1] = sxx + p, p  # S = sigma + p I, in plane
+    state.S.assign(S)
+    ps = state.p.numpy()
+    ps[:n] = p
+    state.p.assign(ps)
+    return scene, state, x0, sxx, szz
+
+
+def test_root_moment_probe_reads_a_static_bending_moment(device):
+    """M = -int sigma_xx y dA (positive when the upper fibres are compressed, the theory's E' I w'' sign):
+    from sigma_xx linear in y the probe's least-squares slope is exact, M(x_root) = -P (L - x_root)."""
+    P, L = 1.0e5, 0.5  # N/m tip load on the 0.5 m cantilever
+    scene, state, x0, _, _ = _bent_beam(device, lambda x: -P * (L - x))
+    probe = next(q for q in scene.probes if q.name == "root_moment")
+    ps = ProbeSet([probe], scene.model, 1)
+    ps.sample(state, 0.0)
+    x_root = probe.position[0]
+    assert x_root == pytest.approx(scene.info["dx"] / 2) and np.allclose(x0[probe.indices, 0], x_root)
+    assert ps.values()[0, 0] == pytest.approx(-P * (L - x_root), rel=1e-4)
+
+
+def test_stress_probe_gives_the_plane_strain_sigma_zz(device):
+    """A (2, 2) stress probe reads sigma_zz = -(S_xx + S_yy) - p, which in plane strain (e_zz = 0) is
+    nu (sigma_xx + sigma_yy) (Timoshenko and Goodier); here over the upper half of a bent beam."""
+    scene, state, x0, _, szz = _bent_beam(device, lambda x: 2.0e4 * (1.0 + x))
+    up = np.flatnonzero(x0[:, 1] > 0)
+    ps = ProbeSet([Probe("szz", "stress", up, np.full(len(up), 1.0 / len(up)), (2, 2))], scene.model, 1)
+    ps.sample(state, 0.0)
+    assert ps.values()[0, 0] == pytest.approx(szz[up].mean(), rel=1e-4)
