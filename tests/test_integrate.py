@@ -2,7 +2,7 @@
 force. Every pair term vanishes between equal states, so each particle accelerates at g, and the
 midpoint (second-order) stepper is exact for constant acceleration: v = v0 + g t, u = v0 t + g t^2 / 2
 after any number of steps. A first-order position update (u advanced with the step-start velocity)
-is off by g t dt / 2, here 1/N of the g t^2 / 2 part."""
+is off by g t dt / 2, here 1/N of the g t^2 / 2 part. Then prescribed motion, and the CFL time step."""
 
 import numpy as np
 import pytest
@@ -38,3 +38,36 @@ def test_uniform_acceleration_is_integrated_exactly(device, scheme, muscl):
     np.testing.assert_allclose(a.rho.numpy()[: len(x)], STEEL.density, rtol=1e-6)
     s_tol = 1e-6 * STEEL.density * STEEL.cl * np.linalg.norm(v0)  # of the stress of a 1 m/s jump
     assert np.abs(a.S.numpy()[: len(x)]).max() < s_tol and np.abs(a.p.numpy()[: len(x)]).max() < s_tol
+
+
+def test_prescribed_particles_move_rigidly(device):
+    """PRESCRIBED particles (a clamp, the wedge's supports) move with their prescribed velocity: u = v_p t."""
+    from warpsph.model import FREE, PRESCRIBED, Model
+
+    dx, n_steps = 1e-3, 20
+    x = lattice(8, 6, dx)
+    kind = np.where(x[:, 0] < 2 * dx, PRESCRIBED, FREE).astype(np.int32)
+    moving = kind == PRESCRIBED
+    vp = np.where(moving[:, None], [2.0, -3.0], 0.0)
+    model = Model(x0=x, mass=np.full(len(x), STEEL.density * dx * dx), material=np.zeros(len(x), np.int32), kind=kind,
+                  v_prescribed=vp, materials=[STEEL], dx=dx, h=1.5 * dx, device=device)
+    a = model.state(v=vp)
+    b = State(model.n_total, model.device)
+    b.assign(a)
+    solver = Solver(model, get_scheme("riemann_p", "pu"))
+    dt = solver.stable_dt(a)
+    solver.set_dt(dt)
+    solver.advance(a, b, n_steps)
+    np.testing.assert_allclose(a.u.numpy()[: len(x)][moving], vp[moving] * n_steps * dt, rtol=1e-5)
+    np.testing.assert_array_equal(a.v.numpy()[: len(x)][moving], vp[moving].astype(np.float32))
+
+
+def test_stable_dt_is_the_acoustic_cfl_limit(device):
+    """SPEC 6: dt = cfl h / (c_l + max |U|), with |U| comparable to c_l so that dropping it shows."""
+    dx = 0.01
+    x = lattice(6, 4, dx)
+    model = block_model(x, dx, device)
+    v = np.zeros_like(x)
+    v[5] = (3000.0, -4000.0)
+    solver = Solver(model, get_scheme("delta"), cfl=0.3)
+    assert solver.stable_dt(model.state(v=v)) == pytest.approx(0.3 * 1.5 * dx / (STEEL.cl + 5000.0), rel=1e-6)
