@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import warpsph
-from warpsph.model import FREE, Material, Model, Wall
+from warpsph.model import FREE, PRESCRIBED, Material, Model, Wall
 from warpsph.schemes import get_scheme
 from warpsph.solver import Solver
 from warpsph.wedge import wagner_keel_pressure
@@ -120,6 +120,23 @@ def test_fluid_has_no_deviatoric_stress_and_eos_pressure(wagner_run):
     assert np.abs(p).max() > 1e6  # the water is loaded
     assert np.abs(dev).max() == 0.0
     np.testing.assert_allclose(p, 1480.0**2 * (rho - 1000.0), atol=2e-3 * np.abs(p).max())
+
+
+def test_solid_snapshot_stress_and_supports(wagner_run):
+    """The snapshot's full Cauchy stress of the plate holds p = -tr(sigma) / 3 (eq. 4; sigma_zz from the
+    plane strain S_zz = -(S_xx + S_yy)), and the supports (PRESCRIBED) move with the wedge: u = (0, -V) t,
+    t counted from the start, the contact time t_c before the output clock's zero."""
+    with h5py.File(wagner_run) as f:
+        t_c, n_s = f.attrs["info.first_contact_time"], int(f.attrs["info.n_solid"])
+        s = f["snapshots"][str(len(f["snapshots"]) - 1)]
+        t, u, kind = s.attrs["time"], s["u"][()][:n_s], s["kind"][()][:n_s]
+        stress, p = s["stress"][()][:n_s].astype(np.float64), s["p"][()][:n_s]
+    assert np.abs(p).max() > 1e6  # the plate is loaded
+    np.testing.assert_allclose(-np.trace(stress, axis1=1, axis2=2) / 3, p, atol=1e-5 * np.abs(p).max())
+    supports = kind == PRESCRIBED
+    assert t > 0 and supports.sum() > 0
+    np.testing.assert_allclose(u[supports], np.broadcast_to([0.0, -30.0 * (t + t_c)], (supports.sum(), 2)),
+                               rtol=1e-4, atol=1e-9)
 
 
 def test_half_model_matches_full_model(tmp_path):
