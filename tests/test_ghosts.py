@@ -86,3 +86,31 @@ def test_a_particle_on_the_wall_gets_no_ghost_of_its_own(device, scheme):
     n = model.n_real
     for rate in (solver.rates.drho, solver.rates.dv, solver.rates.dS):
         assert np.isfinite(rate.numpy()[:n]).all()
+
+
+def test_ghost_gradients_are_those_of_the_mirror_image(device):
+    """A disordered half block with a free-slip mirror at x = 0 against the full, mirror-symmetric block: each
+    ghost's renormalisation matrix L and quadratic-fit coupling K (mirrored after the renormalisation pass)
+    equal those the full block computes at the mirror particle. On a lattice the components that mirroring
+    flips vanish, so the positions are jittered."""
+    rng = np.random.default_rng(2)
+    dx, nx, ny = 0.01, 8, 8
+    xa = lattice(nx, ny, dx) + rng.uniform(-0.2, 0.2, (nx * ny, 2)) * dx
+    xb = np.concatenate([xa * [-1.0, 1.0], xa])
+    scheme = get_scheme("riemann_sigma", "test1", "quadratic")
+    half = block_model(xa, dx, device, walls=[Wall((0.0, 0.0), (1.0, 0.0))], ghost_capacity=200)
+    full = block_model(xb, dx, device)
+    sa, sb = Solver(half, scheme), Solver(full, scheme)
+    sa.evaluate(half.state())
+    sb.evaluate(full.state())
+    n = half.n_real
+    count = int(sa.ghosts.count.numpy()[0])
+    assert count > 2 * ny
+    src = sa.ghosts.source.numpy()[:count]
+    mirror = src  # particle k of xa mirrors to particle k of xb's first half
+    for name in ("L", "K"):
+        got = getattr(sa.scratch, name).numpy()[n:n + count]
+        ref = getattr(sb.scratch, name).numpy()[mirror]
+        scale = np.abs(ref).max()
+        assert scale > 0.1
+        np.testing.assert_allclose(got, ref, atol=1e-4 * scale, err_msg=name)
