@@ -139,12 +139,15 @@ def test_solid_snapshot_stress_and_supports(wagner_run):
                                rtol=1e-4, atol=1e-9)
 
 
-def test_half_model_matches_full_model(tmp_path):
+@pytest.mark.parametrize("scheme,muscl", [("riemann_p", "pu"), ("riemann_sigma", "test1")])
+def test_half_model_matches_full_model(tmp_path, scheme, muscl):
     """The mirror at the keel (free-slip ghost wall) reproduces the full, two-sided model.
 
     Coarse (H/dx = 2) 0.4 ms runs. They agree to float32 rounding: on 1.2 ms runs the keel pressure
-    differs by 14 Pa rms (of 8 MPa) and the deflection by 4 nm (of 12 mm); the bound is 0.1 %."""
-    common = {"time.end": 4e-4, "geometry.resolution": 2, "solver.muscl": "pu"}
+    differs by 14 Pa rms (of 8 MPa) and the deflection by 4 nm (of 12 mm); the bound is 0.1 %. Under
+    Riemann-sigma the plate's ghosts must carry the mirror image of its shear stress: with S_g = S_i
+    (eq. 51) the keel pressure differs by 0.8 MPa rms and the deflection by 1.9 %."""
+    common = {"time.end": 4e-4, "geometry.resolution": 2, "solver.scheme": scheme, "solver.muscl": muscl}
     half, full = (_wedge(tmp_path, m, **common, **{"geometry.model": m}) for m in ("half", "full"))
     with h5py.File(half) as fh, h5py.File(full) as ff:
         assert ff.attrs["info.n_fluid"] == 2 * fh.attrs["info.n_fluid"]

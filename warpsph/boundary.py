@@ -12,13 +12,18 @@ ghost slot (atomic counter) holding its mirror image x_g = x_i - 2 ((x_i - x_S) 
   the pressure from the EOS. The paper prints a minus sign, which makes a ghost below a bottom
   wall lighter than its source; hydrostatics, c0^2 d rho = rho (f - a_S) . dx, makes it heavier
   (SPEC 5 asks for the hydrostatic-consistent density; tested in tests/test_ghosts.py); under a stress-pressure scheme (Riemann-sigma) ``p_g = p_i``;
-* deviatoric stress ``S_g = S_i`` (eq. 51), hence ``sigma_g = sigma_i`` (eq. 52).
+* deviatoric stress: at a no-slip wall (the clamp) ``S_g = S_i`` (eq. 51), hence ``sigma_g = sigma_i``
+  (eq. 52); at a free-slip wall, a plane of symmetry, the mirror image ``S_g = R S_i R`` (the shear
+  stress across the plane changes sign). With eq. 51 there, the half wedge of Riemann-sigma + test1
+  drifted from the full one (H/dx = 2, 0.4 ms: keel pressure 0.8 MPa rms, mid-span deflection 1.9 %),
+  its interface velocities reading the traction jump; with the image they agree to float32 rounding.
 
 After the renormalisation pass the ghosts also receive the mirrored gradients of their
 sources (needed by the delta term and MUSCL on the neighbour side): with R = I - 2 n n^T,
 L_g = R L_i R and K_g = R K_i T (T maps the quadratic terms q(d) to q(R d)) for the
 consistent momentum sum, grad phi_g = R grad phi_i for scalars, grad U_g = R (grad U_i) R (free-slip) or
--(grad U_i) R (no-slip), and grad sigma_g = (grad sigma_i) R since sigma_g = sigma_i.
+-(grad U_i) R (no-slip), and grad sigma_g = (grad sigma_i) R (no-slip) or, row by row, the components
+of R sigma R with each gradient mirrored (free-slip).
 Unused slots have zero mass (they contribute nothing) and sit at a parking position.
 """
 
@@ -91,7 +96,11 @@ def fill_kernel(stress_pressure: bool):
             p[k] = p[i]
         else:
             p[k] = eos_pressure(rg, m)
-        S[k] = S[i]
+        if wall_no_slip[w] == 1:
+            S[k] = S[i]  # eq. 51, the clamp's
+        else:  # the mirror image of a symmetry plane: sigma_g = R sigma_i R
+            R = wp.identity(n=2, dtype=float) - 2.0 * wp.outer(n, n)
+            S[k] = R * S[i] * R
         mass[k] = mass[i]
         material[k] = material[i]
 
@@ -122,7 +131,12 @@ def mirror_gradients(count: wp.array(dtype=wp.int32), source: wp.array(dtype=wp.
     else:
         f.grad_v[k] = R * f.grad_v[i] * R
         f.grad_v_slope[k] = R * f.grad_v_slope[i] * R
-    f.grad_sigma[k] = f.grad_sigma[i] * R
+    if wall_no_slip[wall_of[g]] == 1:
+        f.grad_sigma[k] = f.grad_sigma[i] * R
+    else:  # the components of sigma_g = R sigma_i R (rows xx, yy, xy, zz), each gradient mirrored
+        M = wp.mat44(a * a, b * b, 2.0 * a * b, 0.0, b * b, c * c, 2.0 * b * c, 0.0, a * b, b * c, a * c + b * b, 0.0,
+                     0.0, 0.0, 0.0, 1.0)
+        f.grad_sigma[k] = M * f.grad_sigma[i] * R
 
 
 class Ghosts:
