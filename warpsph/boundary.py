@@ -128,12 +128,11 @@ def mirror_gradients(count: wp.array(dtype=wp.int32), source: wp.array(dtype=wp.
     if wall_no_slip[wall_of[g]] == 1:
         f.grad_v[k] = -(f.grad_v[i] * R)
         f.grad_v_slope[k] = -(f.grad_v_slope[i] * R)
+        f.grad_sigma[k] = f.grad_sigma[i] * R
     else:
         f.grad_v[k] = R * f.grad_v[i] * R
         f.grad_v_slope[k] = R * f.grad_v_slope[i] * R
-    if wall_no_slip[wall_of[g]] == 1:
-        f.grad_sigma[k] = f.grad_sigma[i] * R
-    else:  # the components of sigma_g = R sigma_i R (rows xx, yy, xy, zz), each gradient mirrored
+        # the components of sigma_g = R sigma_i R (rows xx, yy, xy, zz), each gradient mirrored
         M = wp.mat44(a * a, b * b, 2.0 * a * b, 0.0, b * b, c * c, 2.0 * b * c, 0.0, a * b, b * c, a * c + b * b, 0.0,
                      0.0, 0.0, 0.0, 1.0)
         f.grad_sigma[k] = M * f.grad_sigma[i] * R
