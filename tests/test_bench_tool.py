@@ -51,6 +51,21 @@ def test_floor_counts(bench):
     assert bench.baseline_bytes(0.0) == 40 + 4 + 12 + 4 + 4
 
 
+def test_extrapolated_rows_and_floor(bench, tmp_path):
+    """--integrators: a row set per integrator, each row naming its own; the extrapolated step's floor is one
+    evaluation, its advance (with the base state's record) and the extrapolation (two states read, the
+    midpoint written: 8 + 8 + 4 + 2 x 52 + 52 bytes), against the midpoint step's two evaluations."""
+    out = tmp_path / "bench.json"
+    bench.main(["--device", "cpu", "--sizes", "600", "--steps", "2", "--beam", "--schemes", "delta",
+                "--integrators", "midpoint", "extrapolated", "--midpoint-gradients", "fresh", "step_start",
+                "--json", str(out)])
+    rows = [r for r in json.loads(out.read_text())["rows"] if r["variant"] != "baseline"]
+    assert [(r["integrator"], r["midpoint_gradients"]) for r in rows] == [
+        ("midpoint", "fresh"), ("extrapolated", "fresh"), ("midpoint", "step_start")]  # no extrapolated step_start
+    ex = bench.step_passes(get_scheme("delta"), 30.0, "extrapolated")
+    assert ex == {"renorm": 208, "rates": 200, "advance": 120, "extrapolate": 176}
+
+
 def test_pass_times_both_loops(monkeypatch, tmp_path):
     """tools/pass_times.py --both: one row of the one-material loops and one of the general loops per
     variant, each pass timed (positive, finite), in the JSON it writes."""

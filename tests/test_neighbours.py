@@ -8,7 +8,7 @@ from helpers import STEEL, block_model, lattice
 from warpsph.model import FREE, PRESCRIBED, Material, Model, Wall
 from warpsph.neighbours import neighbour_lists
 from warpsph.schemes import get_scheme
-from warpsph.solver import Solver, one_material_loops
+from warpsph.solver import INTEGRATORS, Solver, one_material_loops
 
 
 def test_hash_grid_matches_brute_force(device):
@@ -212,10 +212,11 @@ def test_only_a_cuda_model_of_one_material_gets_the_one_material_loops():
     assert not one_material_loops(1, is_cuda=False) and not one_material_loops(2, is_cuda=False)
 
 
+@pytest.mark.parametrize("integrator", INTEGRATORS)
 @pytest.mark.parametrize("scheme", [("delta", "none"), ("riemann_sigma", "test2")])
-def test_fused_step_equals_rates_then_advance(device, scheme):
-    """The stepper advances inside the rates pass; the same step with stored rates and a
-    separate advance launch gives the same state (prescribed particles and a wall included)."""
+def test_fused_step_equals_rates_then_advance(device, scheme, integrator):
+    """The stepper advances inside the rates pass; the same steps with stored rates and a
+    separate advance launch give the same state (prescribed particles and a wall included)."""
     dx = 0.01
     x = lattice(10, 8, dx)
     kind = np.where(x[:, 0] < 2 * dx, PRESCRIBED, FREE).astype(np.int32)
@@ -224,18 +225,17 @@ def test_fused_step_equals_rates_then_advance(device, scheme):
     v = np.random.default_rng(8).normal(0.0, 0.5, x.shape)
     out = {}
     for fused in (True, False):
-        solver = Solver(model, get_scheme(*scheme), fused=fused)
+        solver = Solver(model, get_scheme(*scheme), fused=fused, integrator=integrator)
         a, b = model.state(v=v), model.state()
         solver.set_dt(0.5 * solver.stable_dt(a))
-        for _ in range(3):
-            solver.step(a, b)
-            a, b = b, a
+        solver.advance(a, b, 4)
         out[fused] = [getattr(a, k).numpy()[: len(x)] for k in ("u", "v", "e", "p", "S")]
     for got, ref in zip(out[True], out[False]):
         assert np.allclose(got, ref, rtol=1e-6, atol=1e-6 * np.abs(ref).max())
 
 
-def test_graph_replay_with_conditional_rebuilds_equals_direct_steps(device):
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_graph_replay_with_conditional_rebuilds_equals_direct_steps(device, integrator):
     """The captured double step (rebuild under wp.capture_if) replayed 200 times equals the same
     steps launched directly, list rebuilds during the replay included. On the CPU Warp records
     the capture (APIC) and replays the callback, so the path runs here too."""
@@ -245,7 +245,7 @@ def test_graph_replay_with_conditional_rebuilds_equals_direct_steps(device):
     v = np.random.default_rng(1).normal(0.0, 200.0, x.shape)  # fast enough to rebuild during the run
     out = {}
     for graph in (False, True):
-        solver = Solver(model, get_scheme("riemann_sigma", "test1"))
+        solver = Solver(model, get_scheme("riemann_sigma", "test1"), integrator=integrator)
         solver.use_graph = graph
         a, b = model.state(v=v), model.state()
         solver.set_dt(0.3 * solver.stable_dt(a))
@@ -255,19 +255,21 @@ def test_graph_replay_with_conditional_rebuilds_equals_direct_steps(device):
     assert np.allclose(out[True][0], out[False][0], rtol=0, atol=1e-7)
 
 
+@pytest.mark.parametrize("integrator", INTEGRATORS)
 @pytest.mark.parametrize("graph", [False, True])
-def test_run_with_the_skin_list_equals_rebuilding_every_evaluation(device, graph):
+def test_run_with_the_skin_list_equals_rebuilding_every_evaluation(device, graph, integrator):
     """Particles fast enough to leave the list's skin: the run that rebuilds only when the
     advance flags a displacement of skin/2 (and checks the host-written start state) equals,
     to round-off, the run that rebuilds before every evaluation (skin 0, fresh lists). It fails
-    when the advance does not flag (stale lists lose pairs)."""
+    when the advance does not flag (stale lists lose pairs); under the extrapolated integrator,
+    when the extrapolation does not test its midpoint."""
     dx = 0.01
     x = lattice(12, 8, dx)
     model = block_model(x, dx, device)
     v = np.random.default_rng(3).normal(0.0, 300.0, x.shape)
     out = {}
     for skin in (0.3, 0.0):
-        solver = Solver(model, get_scheme("delta"), skin=skin)
+        solver = Solver(model, get_scheme("delta"), skin=skin, integrator=integrator)
         solver.use_graph = graph
         a, b = model.state(v=v), model.state()
         solver.set_dt(0.3 * solver.stable_dt(a))

@@ -67,6 +67,8 @@ BAD_OVERRIDES = [
     (["case.scene=bem"], "did you mean 'beam'"),
     (["case.hooks=../README.md"], "README.md is not a Python file"),
     (["solver.cfl"], "expected section.key=value"),
+    (["solver.integrator=leapfrog"], "solver.integrator = 'leapfrog': must be one of midpoint, extrapolated"),
+    (["solver.integrator=extrapolated", "solver.midpoint_gradients=step_start"], "needs solver.integrator = 'midpoint'"),
 ]
 
 

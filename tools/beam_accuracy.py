@@ -22,6 +22,7 @@ from benchlib import at_least, device_arg, device_name, positive, variant_or_all
 from warpsph.report import report
 from warpsph.runner import resolve_device
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_SCHEMES, parse_variant
+from warpsph.solver import INTEGRATORS
 
 BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
 
@@ -33,7 +34,8 @@ def all_variants():
     return out
 
 
-def overrides(variant: str, resolution: int, end: float, clamp: str, fast_math: bool = False) -> dict:
+def overrides(variant: str, resolution: int, end: float, clamp: str, fast_math: bool = False,
+              integrator: str = "midpoint") -> dict:
     scheme, muscl, gradient, momentum = parse_variant(variant)
     o = {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl,
          "solver.gradient": gradient, "solver.momentum": momentum, "time.end": end, "time.snapshot_interval": 0.0,
@@ -42,6 +44,8 @@ def overrides(variant: str, resolution: int, end: float, clamp: str, fast_math: 
         o["solver.cfl"] = QUADRATIC_MAX_CFL
     if fast_math:
         o["solver.fast_math"] = True
+    if integrator != "midpoint":
+        o["solver.integrator"] = integrator
     return o
 
 
@@ -54,6 +58,7 @@ def main():
     p.add_argument("--clamp", default="particles", choices=("particles", "ghosts"), help="geometry.clamp")
     p.add_argument("--math", choices=("exact", "fast"), default="exact",
                    help="fast: solver.fast_math (CUDA's approximate division and square root in the pair loops)")
+    p.add_argument("--integrator", choices=INTEGRATORS, default="midpoint", help="solver.integrator")
     p.add_argument("--table", default="out/beam_accuracy.jsonl")
     p.add_argument("--runs", default="out/accuracy_runs", help="folder for the runs' HDF5 files")
     a = p.parse_args()
@@ -65,22 +70,24 @@ def main():
     if table.exists():
         for line in table.read_text().splitlines():
             r = json.loads(line)
-            done.add((r["variant"], r["resolution"], r["end"], r.get("clamp", "particles"), r.get("math", "exact")))
+            done.add((r["variant"], r["resolution"], r["end"], r.get("clamp", "particles"), r.get("math", "exact"),
+                      r.get("integrator", "midpoint")))
     dev_name = device_name(resolve_device(a.device))
     for res in a.resolutions:
         for v in variants:
-            if (v, res, a.end, a.clamp, a.math) in done:
+            if (v, res, a.end, a.clamp, a.math, a.integrator) in done:
                 continue
-            case = warpsph.load_case(BEAM, overrides(v, res, a.end, a.clamp, a.math == "fast"))
-            path = runs / f"{v.replace(':', '_').replace(',', '_').replace('+', '_')}_{a.clamp}_{a.math}_r{res}.h5"
+            case = warpsph.load_case(BEAM, overrides(v, res, a.end, a.clamp, a.math == "fast", a.integrator))
+            path = runs / (f"{v.replace(':', '_').replace(',', '_').replace('+', '_')}_{a.clamp}_{a.math}_r{res}"
+                           + ("" if a.integrator == "midpoint" else f"_{a.integrator}") + ".h5")
             result = warpsph.run(case, device=a.device, out=path, log=lambda m: None)
             m = report(path)
-            m.update(variant=v, end=a.end, clamp=a.clamp, math=a.math, device_name=dev_name, ns_per_particle_step=result.ns_per_particle_step,
+            m.update(variant=v, end=a.end, clamp=a.clamp, math=a.math, integrator=a.integrator, device_name=dev_name, ns_per_particle_step=result.ns_per_particle_step,
                      steps_per_s=result.n_steps / max(result.wall_time_s, 1e-12))
             with table.open("a") as f:
                 f.write(json.dumps(m, default=float) + "\n")
             pe = m.get("period_error", float("nan"))
-            print(f"{v:40s} {a.clamp:9s} {a.math:5s} H/dx {res:3d}  period error {100 * pe:+7.2f} %  amp/period "
+            print(f"{v:40s} {a.clamp:9s} {a.math:5s} {a.integrator:12s} H/dx {res:3d}  period error {100 * pe:+7.2f} %  amp/period "
                   f"{m.get('amplitude_ratio_per_period', float('nan')):.4f}  moment rms {100 * m['moment_rms_error']:6.2f} %  "
                   f"wall {m['wall_time_s']:7.1f} s  {m['ns_per_particle_step']:7.1f} ns/p-step  [{m['status']}]",
                   flush=True)

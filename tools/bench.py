@@ -5,7 +5,8 @@
     python tools/bench.py --device cpu --sizes 2000 --steps 4 --beam 4 --schemes delta
 
 What is timed
-    ``Solver.advance`` (explicit midpoint: two evaluations of the rates per step) after
+    ``Solver.advance`` (explicit midpoint: two evaluations of the rates per step; with
+    ``--integrators extrapolated`` also the extrapolated midpoint, one evaluation per step) after
     compilation and, on CUDA, CUDA-graph capture, between two device synchronisations.
     Cases: a steel block (lattice dx = 1 mm, h = 1.5 dx, about N particles, nx : ny = 2 : 1,
     free surfaces, no ghosts) started with a smooth random velocity field (four random
@@ -43,7 +44,8 @@ counted for atomics, sort passes beyond one, or ghosts, which these cases do not
             the base state's record for v, S and p (in the first half the base is the
             evaluated state, already read); write the record, u and e (52)
 
-One step = 2 x (renorm + rates) + 2 advances. The list rebuild (lift, hash grid, list
+One step = 2 x (renorm + rates) + 2 advances (extrapolated: the extrapolation, which reads two states and
+writes the midpoint, + renorm + rates + 1 advance). The list rebuild (lift, hash grid, list
 fill) is not counted: with the default skin these cases never rebuild while timed (each row
 reports its rebuilds; ``--skin 0`` rebuilds before every evaluation). The baseline = grid
 build (read points, (cell, id) once to sort, sorted cells; write (cell, id), sorted (cell, id),
@@ -70,7 +72,7 @@ from warpsph.model import FREE, Material, Model, State
 from warpsph.neighbours import LANE_OPTIONS, SKIN, LoopBuild
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, parse_variant
 from warpsph.smoothing import smoothing_funcs
-from warpsph.solver import MIDPOINT_GRADIENTS, Solver, compile_pair_loops
+from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS, Solver, compile_pair_loops
 
 from bench_beam import beam_solver
 from benchlib import (at_least, device_arg, device_name, measure, output_arg, positive, variant_arg,
@@ -226,8 +228,20 @@ def advance_bytes(scheme, second: bool) -> int:
     return r + _bytes("record", "u", "e")
 
 
-def step_passes(scheme, listed: float) -> dict:
-    """Floor bytes per particle-step by pass: two evaluations and the two integration launches."""
+def extrapolate_bytes() -> int:
+    """Bytes per particle of the extrapolated integrator's midpoint launch: it reads x0, x_ref (the skin
+    test), the material and two states (record, u, e) and writes the midpoint's."""
+    return _bytes("x0", "x_ref", "material") + 2 * _bytes("record", "u", "e") + _bytes("record", "u", "e")
+
+
+def step_passes(scheme, listed: float, integrator: str = "midpoint") -> dict:
+    """Floor bytes per particle-step by pass: two evaluations and the two integration launches (midpoint), or
+    the extrapolation, one evaluation and its advance (extrapolated)."""
+    if integrator == "extrapolated":
+        out = dict(evaluation_bytes(scheme, listed))
+        out["advance"] = advance_bytes(scheme, True)
+        out["extrapolate"] = extrapolate_bytes()
+        return out
     out = {k: 2.0 * b for k, b in evaluation_bytes(scheme, listed).items()}
     out["advance"] = advance_bytes(scheme, False) + advance_bytes(scheme, True)
     return out
@@ -292,13 +306,13 @@ def solver_row(case, label, solver, a, b, args, bw, base_ns, **extra):
     steps, wall = measure(lambda k: solver.advance(a, b, k), solver.model.device, args.steps, args.target_s)
     finite = bool(np.isfinite(a.v.numpy()).all() and np.isfinite(a.S.numpy()).all())
     listed = float(nb.count.numpy().mean())
-    passes = step_passes(solver.scheme, listed)
+    passes = step_passes(solver.scheme, listed, solver.integrator)
     return row(case, label, n, steps, wall, sum(passes.values()), bw, base_ns, finite=finite,
                graph=bool(solver.use_graph), floor_bytes_by_pass=passes, listed_per_particle=listed,
                rebuilds=nb.rebuilds() - builds, skin_h=nb.skin / solver.model.h, lanes=solver.lanes,
                fast_math=solver.build.fast_math, max_registers=solver.build.max_registers,
                one_material=solver.build.one_material,
-               midpoint_gradients=solver.midpoint_gradients, **extra)
+               midpoint_gradients=solver.midpoint_gradients, integrator=solver.integrator, **extra)
 
 
 HEADER = (f"{'case':5s} {'variant':34s} {'N':>8s} {'steps':>7s} {'wall s':>7s} {'ns/p-step':>10s} {'steps/s':>9s} "
@@ -310,6 +324,7 @@ def format_row(r) -> str:
             + ("" if r.get("lanes", 1) == 1 else f" x{r['lanes']}") + (" fast" if r.get("fast_math") else "")
             + (f" r{r['max_registers']}" if r.get("max_registers") else "")
             + (" ss" if r.get("midpoint_gradients", "fresh") == "step_start" else "")
+            + (" ex" if r.get("integrator", "midpoint") == "extrapolated" else "")
             + ("" if r.get("order", "lattice") == "lattice" else " " + r["order"]))
     return (f"{r['case']:5s} {name:34s} {r['n_particles']:8d} {r['steps']:7d} {r['wall_s']:7.3f} "
             f"{r['ns_per_particle_step']:10.3f} {r['steps_per_s']:9.0f} {r['ratio_to_baseline']:7.2f} "
@@ -354,6 +369,9 @@ def parse_args(argv):
     p.add_argument("--midpoint-gradients", nargs="+", default=["fresh"], choices=MIDPOINT_GRADIENTS,
                    help="one row set each: fresh (renormalisation at both evaluations, default) or step_start "
                    "(the midpoint reuses the step start's)")
+    p.add_argument("--integrators", nargs="+", default=["midpoint"], choices=INTEGRATORS,
+                   help="one row set each: midpoint (two evaluations a step, default) or extrapolated (one; "
+                   "with midpoint gradients fresh only)")
     p.add_argument("--block-lanes", type=int, choices=LANE_OPTIONS, nargs="+", help="lanes for the block rows (default: --lanes)")
     p.add_argument("--orders", nargs="+", default=["lattice"], choices=ORDERS, help="particle storage orders, one row "
                    "each: lattice (column by column, default), morton (Z-order), shuffled (random; block only)")
@@ -375,9 +393,11 @@ def parse_args(argv):
 
 
 def builds(args):
-    """The Solver options of one row set each: fast_math x max_registers x midpoint_gradients."""
-    return [{"fast_math": m == "fast", "max_registers": r or None, "midpoint_gradients": g}
-            for m in args.math for r in args.max_registers for g in args.midpoint_gradients]
+    """The Solver options of one row set each: fast_math x max_registers x midpoint_gradients x integrator
+    (the extrapolated integrator with fresh midpoint gradients only)."""
+    return [{"fast_math": m == "fast", "max_registers": r or None, "midpoint_gradients": g, "integrator": i}
+            for m in args.math for r in args.max_registers for g in args.midpoint_gradients for i in args.integrators
+            if i == "midpoint" or g == "fresh"]
 
 
 def run_points(args, dev, bw, emit, out_of_time):

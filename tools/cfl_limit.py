@@ -27,7 +27,7 @@ import warpsph
 from benchlib import at_least, device_arg, positive, variant_or_all_arg
 from warpsph.scenes import beam_material
 from warpsph.schemes import MUSCL_OPTIONS
-from warpsph.solver import MIDPOINT_GRADIENTS
+from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS
 from warpsph.stability import assess_file
 from warpsph.sweep import TABLE, point_key, read_table, run_file_name, run_point
 
@@ -96,6 +96,8 @@ def main():
     p.add_argument("--output", default="out/cfl_limit")
     p.add_argument("--midpoint-gradients", default="fresh", choices=MIDPOINT_GRADIENTS,
                    help="solver.midpoint_gradients of every probe (default fresh)")
+    p.add_argument("--integrator", default="midpoint", choices=INTEGRATORS,
+                   help="solver.integrator of every probe (default midpoint)")
     p.add_argument("--verbose", action="store_true", help="show the runs' progress lines")
     args = p.parse_args()
     if not args.lo < args.hi:
@@ -110,8 +112,10 @@ def main():
             "time.progress_interval": 0.5, "time.probe_interval": 1e-5, "time.dt_beyond_cfl": True}
     if args.midpoint_gradients != "fresh":
         base["solver.midpoint_gradients"] = args.midpoint_gradients
+    if args.integrator != "midpoint":
+        base["solver.integrator"] = args.integrator
     print(f"beam H/dx = {args.resolution}, {args.end * 1e3:g} ms per run, device {args.device}, "
-          f"midpoint gradients {args.midpoint_gradients}, "
+          f"midpoint gradients {args.midpoint_gradients}, integrator {args.integrator}, "
           f"CFL in [{args.lo}, {args.hi}], tol {args.tol}")
     print(f"{'scheme':22s} {'stable CFL':>10s} {'fails at':>9s} {'failure t [ms]':>14s}  detectors")
     for lab in labels:

@@ -25,8 +25,9 @@
 #   tools/gpu_session.sh item23min    under 3.5 minutes: the 1 M block only, now and bench_head/, fresh and step_start,
 #                                  and the one-material pass times of riemann_sigma+test1
 #   tools/gpu_session.sh item19short  about 5 minutes: item19 without the fast-math and register-cap rows
-#   tools/gpu_session.sh target    under 2.5 minutes: the issue-7 target rows alone, riemann_sigma+test1 on the 1 M block,
-#                                  fresh and step_start, then on the H/dx = 20 beam (for a lease with little time left)
+#   tools/gpu_session.sh target    under 3 minutes: the issue-7 target rows alone, riemann_sigma+test1 on the 1 M block,
+#                                  fresh, step_start and the extrapolated integrator, then on the H/dx = 20 beam (8 lanes),
+#                                  midpoint and extrapolated (for a lease with little time left)
 #   tools/gpu_session.sh fastacc   under 9 minutes: beam accuracy rows (ghost clamp, H/dx $RES, default 20) with exact
 #                                  and fast math (solver.fast_math), delta, riemann_sigma+test1 and riemann_p+pu
 #   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
@@ -149,10 +150,10 @@ item19short)
     tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_records.py 2>&1 \
     | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
 target)
-  timeout 110 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients fresh step_start --budget-s 80 \
-    --json "$OUT/bench_target.json" 2>&1 | tee "$OUT/bench_target.txt"
-  timeout 45 $B --beam 20 --sizes --schemes riemann_sigma+test1 --budget-s 30 \
-    --json "$OUT/bench_target_beam.json" 2>&1 | tee "$OUT/bench_target_beam.txt" ;;
+  timeout 130 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients fresh step_start \
+    --integrators midpoint extrapolated --budget-s 100 --json "$OUT/bench_target.json" 2>&1 | tee "$OUT/bench_target.txt"
+  timeout 50 $B --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 --integrators midpoint extrapolated \
+    --budget-s 35 --json "$OUT/bench_target_beam.json" 2>&1 | tee "$OUT/bench_target_beam.txt" ;;
 fastacc)
   for m in exact fast; do  # the accuracy rows with CUDA's approximate division and square root beside exact
     timeout 280 python3 tools/beam_accuracy.py --device cuda:0 --clamp ghosts --resolutions ${RES:-20} --math $m \

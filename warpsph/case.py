@@ -24,7 +24,7 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from .schemes import GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_SCHEMES
-from .solver import MIDPOINT_GRADIENTS
+from .solver import INTEGRATORS, MIDPOINT_GRADIENTS
 
 
 class CaseError(ValueError):
@@ -94,6 +94,9 @@ COMMON = {
         "midpoint_gradients": Key(str, "fresh", lambda v: v in MIDPOINT_GRADIENTS, "one of " + ", ".join(MIDPOINT_GRADIENTS),
                                   "fresh (the renormalisation pass at both evaluations of a step) | step_start (the "
                                   "midpoint reuses the step start's; one pair loop fewer a step, docs/PERFORMANCE.md)"),
+        "integrator": Key(str, "midpoint", lambda v: v in INTEGRATORS, "one of " + ", ".join(INTEGRATORS),
+                          "midpoint (explicit midpoint, two evaluations of the rates a step) | extrapolated (the "
+                          "midpoint extrapolated from the last two steps: one evaluation a step, docs/PERFORMANCE.md)"),
         "fast_math": Key(bool, False, doc="CUDA's approximate division and square root in the two pair loops "
                          "(--use_fast_math; ignored on the CPU; docs/PERFORMANCE.md items 13 and 20)"),
         "particle_order": Key(str, "scene", lambda v: v in ("scene", "morton"), "scene or morton",
@@ -293,6 +296,14 @@ def _check_gradient(out: dict) -> list:
     return problems
 
 
+def _check_integrator(out: dict) -> list:
+    s = out["solver"]
+    if s["integrator"] == "extrapolated" and s["midpoint_gradients"] != "fresh":
+        return ["solver.midpoint_gradients = 'step_start' needs solver.integrator = 'midpoint' (it reuses the "
+                "gradients of a step's first evaluation; the extrapolated integrator evaluates once a step)"]
+    return []
+
+
 def validate(raw: dict, overrides: dict | None = None, path: Path | None = None, text: str = "") -> Case:
     """Check ``raw`` (parsed TOML) with ``overrides`` applied; raise :class:`CaseError` listing every problem."""
     from .scenes import SCENES
@@ -326,7 +337,7 @@ def validate(raw: dict, overrides: dict | None = None, path: Path | None = None,
 
     # a check that reads a key already reported (absent from ``out``) is skipped; the others still run
     acoustic = SCENES[scene].acoustic if scene is not None else None
-    checks = [_check_muscl, _check_gradient, _check_intervals, lambda o: _check_dt(o, acoustic),
+    checks = [_check_muscl, _check_gradient, _check_integrator, _check_intervals, lambda o: _check_dt(o, acoustic),
               lambda o: _check_hooks(o, schema, path)]
     if scene is not None:
         checks.insert(2, SCENES[scene].check)

@@ -2,6 +2,14 @@
 
     y* = y^n + dt/2 f(y^n),      y^{n+1} = y^n + dt f(y*).
 
+The extrapolated midpoint (``Solver(..., integrator="extrapolated")``) evaluates the rates once a
+step: it predicts the midpoint from the last two states of one time step dt,
+
+    y* = y^n + (y^n - y^{n-1}) / 2,      y^{n+1} = y^n + dt f(y*),
+
+(`extrapolate_kernel`). Since y^n - y^{n-1} = dt f(y*_{n-1}) = dt y'(t_n) + O(dt^2), y* is the
+midpoint to O(dt^2) and the step second order; on a linear f it is Adams-Bashforth 2.
+
 ``advance`` writes ``out = base + factor dt rates`` where the displacement rate is the
 velocity of the evaluated state. PRESCRIBED particles move with their prescribed velocity.
 The integrated variables are the displacement u and the density deviation e = rho/rho0 - 1
@@ -105,6 +113,51 @@ def advance_func(stress_pressure: bool):
             a.p_out[i] = m.c0 * m.c0 * m.rho0 * en
 
     return advance
+
+
+@functools.cache
+def extrapolate_kernel(stress_pressure: bool):
+    """The extrapolated midpoint ``mid = base + (base - prev) / 2`` of every real particle, x and rho
+    derived from u and e, p from the EOS as in `advance_func`; with the list's skin test at the
+    midpoint itself (the evaluation the list must serve next; ``limit`` half the skin)."""
+
+    @wp.kernel(module="unique", module_options={"enable_backward": False})
+    def extrapolate(x0: wp.array(dtype=wp.vec2), u: wp.array(dtype=wp.vec2), v: wp.array(dtype=wp.vec2),
+                    e: wp.array(dtype=float), p: wp.array(dtype=float), S: wp.array(dtype=wp.mat22),
+                    u_prev: wp.array(dtype=wp.vec2), v_prev: wp.array(dtype=wp.vec2), e_prev: wp.array(dtype=float),
+                    p_prev: wp.array(dtype=float), S_prev: wp.array(dtype=wp.mat22),
+                    material: wp.array(dtype=wp.int32), materials: wp.array(dtype=MaterialProps),
+                    x_out: wp.array(dtype=wp.vec2), u_out: wp.array(dtype=wp.vec2), v_out: wp.array(dtype=wp.vec2),
+                    rho_out: wp.array(dtype=float), e_out: wp.array(dtype=float), p_out: wp.array(dtype=float),
+                    S_out: wp.array(dtype=wp.mat22), x_ref: wp.array(dtype=wp.vec2), limit: float,
+                    flag: wp.array(dtype=wp.int32)):
+        i = wp.tid()
+        un = u[i] + 0.5 * (u[i] - u_prev[i])
+        u_out[i] = un
+        v_out[i] = v[i] + 0.5 * (v[i] - v_prev[i])
+        xn = x0[i] + un
+        x_out[i] = xn
+        flag_if_due(xn, x_ref[i], wp.vec2(), 0.0, limit, flag, 0)
+        m = materials[material[i]]
+        en = e[i] + 0.5 * (e[i] - e_prev[i])
+        e_out[i] = en
+        rho_out[i] = m.rho0 * (1.0 + en)
+        S_out[i] = S[i] + 0.5 * (S[i] - S_prev[i])
+        if wp.static(stress_pressure) and m.fluid == 0:
+            p_out[i] = p[i] + 0.5 * (p[i] - p_prev[i])
+        else:
+            p_out[i] = m.c0 * m.c0 * m.rho0 * en
+
+    return extrapolate
+
+
+def launch_extrapolate(scheme, model, base, prev, out, nb):
+    """``out`` = the extrapolated midpoint of ``base`` and ``prev`` (the state one step before), real
+    particles; sets the list ``nb``'s rebuild flag if ``out`` is due (`extrapolate_kernel`)."""
+    wp.launch(extrapolate_kernel(scheme.stress_pressure), dim=model.n_real,
+              inputs=[model.x0, base.u, base.v, base.e, base.p, base.S, prev.u, prev.v, prev.e, prev.p, prev.S,
+                      model.material, model.materials, out.x, out.u, out.v, out.rho, out.e, out.p, out.S,
+                      nb.x_ref, nb.limit, nb.flag], device=model.device)
 
 
 @functools.cache

@@ -116,7 +116,8 @@ def _build(case: Case, dev, use_graph) -> _Sim:
     scene = build_scene(case, dev)
     model = scene.model
     solver = Solver(model, scheme, alpha=s["alpha"], delta=s["delta"], cfl=s["cfl"], bounds=scene.bounds,
-                    use_graph=use_graph, midpoint_gradients=s["midpoint_gradients"], fast_math=s["fast_math"])
+                    use_graph=use_graph, midpoint_gradients=s["midpoint_gradients"], fast_math=s["fast_math"],
+                    integrator=s["integrator"])
     a = model.state(v=scene.velocity)
     b = State(model.n_total, dev)
     b.assign(a)

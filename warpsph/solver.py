@@ -21,6 +21,13 @@ the particle's own grad U (eq. 30, and eq. 45 whole for Riemann-sigma) from the 
 velocities and positions (`interactions.rates_kernel`, ``own_gradient``). The lagged terms are the
 stabilisation's (and L, which moves with the strain), so the step stays consistent but is first
 order in dt in them; docs/PERFORMANCE.md item 16 has its speed and its beam accuracy.
+
+``integrator = "extrapolated"`` (default "midpoint") evaluates the rates once a step instead of
+twice: the step's midpoint is extrapolated from the last two states (`integrate.py`), and the
+extrapolation also tests the list's skin at that midpoint, where the list is rebuilt when due. Each
+``advance`` call starts with one midpoint step (the history is the call's own, so a state the
+host wrote between calls, or a resumed run, starts afresh); docs/PERFORMANCE.md item 24 has its
+speed, stability and accuracy.
 """
 
 from __future__ import annotations
@@ -32,7 +39,7 @@ import warp as wp
 
 from .boundary import Ghosts
 from .fields import NEIGHBOUR_GRADIENTS, GradientRecord, PairParams, make_fields
-from .integrate import Advance, launch_advance, make_advance
+from .integrate import Advance, launch_advance, launch_extrapolate, make_advance
 from .interactions import launch_rates, rates_kernel
 from .layout import strided_view
 from .model import Model, State
@@ -75,6 +82,7 @@ class Rates:
 
 
 MIDPOINT_GRADIENTS = ("fresh", "step_start")
+INTEGRATORS = ("midpoint", "extrapolated")  #: two evaluations of the rates a step, or one (module docstring)
 
 #: ``lanes=None`` on CUDA: (below this many real particles, lanes per particle), the first that applies;
 #: one thread each above the last. Measured on an H100 (docs/PERFORMANCE.md item 9), delta and
@@ -121,10 +129,18 @@ class Solver:
     def __init__(self, model: Model, scheme: Scheme, *, alpha: float = 0.5, delta: float = 0.1,
                  cfl: float = 0.3, bounds=None, use_graph: bool | None = None, skin: float = SKIN,
                  lanes: int | None = None, fused: bool = True, fast_math: bool = False,
-                 max_registers: int | None = None, midpoint_gradients: str = "fresh"):
+                 max_registers: int | None = None, midpoint_gradients: str = "fresh",
+                 integrator: str = "midpoint"):
         if midpoint_gradients not in MIDPOINT_GRADIENTS:
             raise ValueError(f"midpoint_gradients must be one of {', '.join(MIDPOINT_GRADIENTS)}, "
                              f"got {midpoint_gradients!r}")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+        if integrator == "extrapolated" and midpoint_gradients != "fresh":
+            raise ValueError("midpoint_gradients = 'step_start' reuses the gradients of a step's first evaluation, "
+                             "which the extrapolated integrator does not make (one evaluation a step)")
+        #: "midpoint": two evaluations of the rates a step; "extrapolated": one (module docstring)
+        self.integrator = integrator
         self.model = model
         self.scheme = scheme
         #: "fresh": both evaluations of a step run the renormalisation pass; "step_start": the midpoint
@@ -187,24 +203,28 @@ class Solver:
             self._fields[key] = (state, make_fields(state, self.model, self.scratch))
         return self._fields[key][1]
 
-    def _advance(self, base: State, evaluated: State, factor: float, out: State):
-        key = (id(base), id(evaluated), factor, id(out))
+    def _advance(self, base: State, evaluated: State, factor: float, out: State, end_of_step: bool):
+        key = (id(base), id(evaluated), factor, id(out), end_of_step)
         if key not in self._advances:
             adv = make_advance(self.model, base, evaluated.v, self.dt, factor, out, self.neighbours,
-                               end_of_step=factor == 1.0)
+                               end_of_step=end_of_step)
             self._advances[key] = (base, evaluated, out, adv)
         return self._advances[key][3]
 
-    def evaluate(self, state: State, advance: Advance | None = None, check: bool = True, midpoint: bool = False):
+    def evaluate(self, state: State, advance: Advance | None = None, check: bool = True, midpoint: bool = False,
+                 extrapolated: bool = False):
         """The rates of ``state`` into ``self.rates``; or, given ``advance``, the advanced state
         written straight from the rates pass (fused). ``check=False``: the list's flag is already
         up to date for ``state`` (an advance of this solver wrote it). ``midpoint``: ``state`` is a
         step's midpoint, which the list built or kept at the step's start serves (no test; a skin
-        of 0 rebuilds)."""
+        of 0 rebuilds). ``extrapolated``: ``state`` is an extrapolated midpoint, whose extrapolation
+        set the list's flag for ``state`` itself; a rebuild then serves this evaluation alone."""
         m, nb = self.model, self.neighbours
         rebuilt = not self._conditional or (midpoint and nb.skin == 0)  # every evaluation rebuilds
         if rebuilt:
             self._rebuild(state, serves_midpoint=False)
+        elif extrapolated:
+            wp.capture_if(nb.flag, on_true=self._rebuild, state=state, serves_midpoint=False)
         elif not midpoint:
             if check:
                 nb.check(state.x, state.v, m.kind, m.v_prescribed, self.dt)
@@ -225,13 +245,37 @@ class Solver:
         are stored and a separate launch advances. ``check=False``: ``state_in`` was written by
         this solver's previous step (its advance set the list's flag)."""
         for evaluated, factor, out in ((state_in, 0.5, self.mid), (self.mid, 1.0, state_out)):
-            adv = self._advance(state_in, evaluated, factor, out)
+            adv = self._advance(state_in, evaluated, factor, out, end_of_step=factor == 1.0)
             midpoint = evaluated is self.mid
             if self.fused:
                 self.evaluate(evaluated, adv, check, midpoint)
             else:
                 self.evaluate(evaluated, check=check, midpoint=midpoint)
                 launch_advance(self.scheme, self.model, adv, self.rates)
+
+    def extrapolated_step(self, state_in: State, state_out: State):
+        """One step of the extrapolated midpoint (`integrate.py`): ``state_out`` must hold the state one
+        step of the current dt before ``state_in`` (it is overwritten with the new one)."""
+        launch_extrapolate(self.scheme, self.model, state_in, state_out, self.mid, self.neighbours)
+        adv = self._advance(state_in, self.mid, 1.0, state_out, end_of_step=False)  # the next extrapolation tests
+        if self.fused:
+            self.evaluate(self.mid, adv, extrapolated=True)
+        else:
+            self.evaluate(self.mid, extrapolated=True)
+            launch_advance(self.scheme, self.model, adv, self.rates)
+
+    def _double_step(self, a: State, b: State, first: bool, check: bool):
+        """a -> b -> a: two steps of the integrator; ``first``: the first two of an ``advance`` call
+        (the extrapolated integrator's first is a midpoint step, which has no history to need)."""
+        if self.integrator == "midpoint":
+            self.step(a, b, check=check)
+            self.step(b, a, check=False)
+            return
+        if first:
+            self.step(a, b, check=check)
+        else:
+            self.extrapolated_step(a, b)
+        self.extrapolated_step(b, a)
 
     def set_dt(self, dt: float):
         self.dt.fill_(float(dt))
@@ -249,21 +293,21 @@ class Solver:
         pairs = n_steps // 2
         if not self.use_graph:
             for k in range(pairs):
-                self.step(a, b, check=k == 0)
-                self.step(b, a, check=False)
+                self._double_step(a, b, first=k == 0, check=k == 0)
             return
-        key = (id(a), id(b))
-        graph = self._graphs.get(key)
-        if graph is None:
+        kinds = (True,) if self.integrator == "midpoint" else (True, False)  # the first double step, the rest
+        keys = [(id(a), id(b), first) for first in kinds]
+        if keys[0] not in self._graphs:
             self._warm_up(a)
-            with wp.ScopedCapture(device=self.model.device) as cap:
-                self.step(a, b, check=False)
-                self.step(b, a, check=False)
-            graph = self._graphs[key] = cap.graph
+            for key in keys:
+                with wp.ScopedCapture(device=self.model.device) as cap:
+                    self._double_step(a, b, first=key[2], check=False)
+                self._graphs[key] = cap.graph
+        graphs = [self._graphs[key] for key in keys]
         m = self.model  # the host may have written a since the last replay: test it
         self.neighbours.check(a.x, a.v, m.kind, m.v_prescribed, self.dt)
-        for _ in range(pairs):
-            wp.capture_launch(graph)
+        for k in range(pairs):
+            wp.capture_launch(graphs[min(k, len(graphs) - 1)])
 
     def _warm_up(self, like: State):
         """Compile and load every kernel (capture cannot) on throw-away copies of ``like``."""
@@ -271,6 +315,8 @@ class Solver:
         s1.assign(like)
         self.neighbours.flag.fill_(1)  # the rebuild kernels too, which the graph may not run
         self.step(s1, s2)
+        if self.integrator == "extrapolated":
+            self.extrapolated_step(s2, s1)
         wp.synchronize_device(self.model.device)
         for s in (s1, s2):
             self._fields.pop(id(s), None)
