@@ -80,6 +80,28 @@ def test_step_start_midpoint_beam_within_three_percent(tmp_path, device):
     assert 0.9 < m["moment_peak_ratio_first_half_period"] < 1.1
 
 
+def test_extrapolated_integrator_beam_follows_the_midpoint_one(tmp_path, device):
+    """The case key ``solver.integrator = "extrapolated"`` end to end (docs/PERFORMANCE.md item 24):
+    riemann_sigma+test1 at H/dx = 6 over one period, against the same run with the midpoint integrator
+    (second order both, so they agree far below the discretisation error): the tip deflection to 5e-4
+    of its amplitude (measured 9.9e-5 here, 1.3e-5 at H/dx = 10), the root moment to 1 % of its peak
+    (measured 0.25 %). The runs must differ (the key reached the solver). With forward Euler in place of
+    the extrapolation the run blows up within the period."""
+    runs = {}
+    for integrator in ("midpoint", "extrapolated"):
+        sub = tmp_path / integrator
+        sub.mkdir()
+        case, res, out = _run(sub, device, **{"solver.scheme": "riemann_sigma", "solver.muscl": "test1",
+                                              "time.end": 0.0075, "solver.integrator": integrator})
+        assert res.status == "ok"
+        with h5py.File(out) as f:
+            runs[integrator] = f["probes/tip_deflection"][()], f["probes/root_moment"][()]
+    (w0, m0), (w1, m1) = runs["midpoint"], runs["extrapolated"]
+    assert len(w0) == len(w1) and not np.array_equal(w0, w1)
+    assert np.abs(w1 - w0).max() < 5e-4 * np.abs(w0).max()
+    assert np.abs(m1 - m0).max() < 1e-2 * np.abs(m0).max()
+
+
 def test_metrics_on_exact_theory_signal():
     """The report recovers period and amplitude of the analytic solution itself."""
     th = BeamTheory(200e9, 0.3, 7800.0, 0.5, 0.04, 3.75, -65e-6)

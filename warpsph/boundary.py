@@ -125,12 +125,12 @@ def mirror_gradients(count: wp.array(dtype=wp.int32), source: wp.array(dtype=wp.
     f.K[k] = R * f.K[i] * T
     f.grad_rho[k] = R * f.grad_rho[i]
     f.grad_p[k] = R * f.grad_p[i]
+    # a ghost's own grad U (f.grad_v; the slopes' array itself under the linear fit) is read by no loop, which
+    # runs over real particles only: its neighbours read the slopes
     if wall_no_slip[wall_of[g]] == 1:
-        f.grad_v[k] = -(f.grad_v[i] * R)
         f.grad_v_slope[k] = -(f.grad_v_slope[i] * R)
         f.grad_sigma[k] = f.grad_sigma[i] * R
     else:
-        f.grad_v[k] = R * f.grad_v[i] * R
         f.grad_v_slope[k] = R * f.grad_v_slope[i] * R
         # the components of sigma_g = R sigma_i R (rows xx, yy, xy, zz), each gradient mirrored
         M = wp.mat44(a * a, b * b, 2.0 * a * b, 0.0, b * b, c * c, 2.0 * b * c, 0.0, a * b, b * c, a * c + b * b, 0.0,
