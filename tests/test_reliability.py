@@ -193,13 +193,18 @@ def test_guard_energy_growth():
     assert "runaway kinetic energy at step 50" in guard.check()
 
 
-def test_unstable_run_is_stopped_with_last_good_snapshot(capsys, tmp_path):
+@pytest.mark.parametrize("integrator", ["midpoint", "extrapolated"])
+def test_unstable_run_is_stopped_with_last_good_snapshot(capsys, tmp_path, integrator):
+    """Unstabilised SPH blows up; the guard stops the run and keeps the last good snapshot. Under the
+    extrapolated integrator the message also says how to widen its thinner stability margin."""
     out = tmp_path / "plain.h5"
     rc = main(["run", BEAM, "--set", "geometry.resolution=4", "--set", "solver.scheme=plain", "--set", "solver.cfl=1.0",
-               "--set", "time.end=0.004", "--set", "time.snapshot_interval=3e-5", "--out", str(out)])
+               "--set", "time.end=0.004", "--set", "time.snapshot_interval=3e-5", "--set", f"solver.integrator={integrator}",
+               "--out", str(out)])
     err = capsys.readouterr().err
     assert rc == 3
     assert "warpsph: failed: runaway kinetic energy at step" in err and "Traceback" not in err
+    assert ("lower solver.cfl" in err) == (integrator == "extrapolated")
     with h5py.File(out) as f:
         status = f.attrs["status"]
         assert status.startswith("failed: runaway kinetic energy") and not f.attrs["complete"]

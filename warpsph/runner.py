@@ -255,8 +255,15 @@ def _progress_line(pr: ckpt.Progress, t_end: float, steps: int, span: float, ela
             f"{steps / max(elapsed, 1e-12):8.0f} steps/s  ETA {eta:6.0f} s")
 
 
+#: appended to a failure found during the steps of the extrapolated integrator (its thinner stability margin)
+EXTRAPOLATED_HINT = ("; solver.integrator = 'extrapolated' is stable to about 60 % of the midpoint integrator's "
+                     "Courant number: lower solver.cfl (0.2 for the wedge with riemann_sigma + MUSCL) or use "
+                     "solver.integrator = 'midpoint' (docs/PERFORMANCE.md item 24)")
+
+
 def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, log, problem) -> RunResult:
     """Step from ``pr`` to ``time.end``; write outputs; stop on a guard failure or a signal."""
+    hint = EXTRAPOLATED_HINT if sim.solver.integrator == "extrapolated" else ""
     t_cfg = sim.case.data["time"]
     t_end, interval, dt_fixed = t_cfg["end"], t_cfg["probe_interval"], t_cfg["dt"]
     snap_every = t_cfg["snapshot_interval"] or math.inf
@@ -302,7 +309,7 @@ def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, 
                 if problem is None and (lost := solver.neighbours.overflow()):
                     problem = f"{lost}, at step {pr.step} (t = {pr.time:.6g} s)"
                 if problem is not None:
-                    status = f"failed: {problem}"
+                    status = f"failed: {problem}{hint}"
                     break
                 if due_snap:
                     writer.snapshot(a, pr.time)
@@ -324,7 +331,7 @@ def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, 
                     log(_progress_line(pr, t_end, pr.step - step0, pr.time - time0, now - start))
             if problem is None and not signum:
                 problem = guard.check()
-                status = "ok" if problem is None else f"failed: {problem}"
+                status = "ok" if problem is None else f"failed: {problem}{hint}"
         wp.synchronize_device(solver.model.device)
         wall = wall_before + _time.perf_counter() - start
         writer.probes(probes)
