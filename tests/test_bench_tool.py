@@ -53,8 +53,8 @@ def test_floor_counts(bench):
 
 def test_extrapolated_rows_and_floor(bench, tmp_path):
     """--integrators: a row set per integrator, each row naming its own; the extrapolated step's floor is one
-    evaluation, its advance (with the base state's record) and the extrapolation (two states read, the
-    midpoint written: 8 + 8 + 4 + 2 x 52 + 52 bytes), against the midpoint step's two evaluations."""
+    evaluation and its advance, with the base state's record read and the next midpoint written besides the
+    new state (68 + 52 + 52 bytes), against the midpoint step's two evaluations."""
     out = tmp_path / "bench.json"
     bench.main(["--device", "cpu", "--sizes", "600", "--steps", "2", "--beam", "--schemes", "delta",
                 "--integrators", "midpoint", "extrapolated", "--midpoint-gradients", "fresh", "step_start",
@@ -63,7 +63,7 @@ def test_extrapolated_rows_and_floor(bench, tmp_path):
     assert [(r["integrator"], r["midpoint_gradients"]) for r in rows] == [
         ("midpoint", "fresh"), ("extrapolated", "fresh"), ("midpoint", "step_start")]  # no extrapolated step_start
     ex = bench.step_passes(get_scheme("delta"), 30.0, "extrapolated")
-    assert ex == {"renorm": 208, "rates": 200, "advance": 120, "extrapolate": 176}
+    assert ex == {"renorm": 208, "rates": 200, "advance": 172}
 
 
 def test_pass_times_both_loops(monkeypatch, tmp_path):

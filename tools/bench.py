@@ -44,8 +44,8 @@ counted for atomics, sort passes beyond one, or ghosts, which these cases do not
             the base state's record for v, S and p (in the first half the base is the
             evaluated state, already read); write the record, u and e (52)
 
-One step = 2 x (renorm + rates) + 2 advances (extrapolated: the extrapolation, which reads two states and
-writes the midpoint, + renorm + rates + 1 advance). The list rebuild (lift, hash grid, list
+One step = 2 x (renorm + rates) + 2 advances (extrapolated: renorm + rates + 1 advance, which also
+writes the next step's midpoint). The list rebuild (lift, hash grid, list
 fill) is not counted: with the default skin these cases never rebuild while timed (each row
 reports its rebuilds; ``--skin 0`` rebuilds before every evaluation). The baseline = grid
 build (read points, (cell, id) once to sort, sorted cells; write (cell, id), sorted (cell, id),
@@ -220,27 +220,21 @@ def evaluation_bytes(scheme, listed: float) -> dict:
     return {"renorm": query + renorm_r + renorm_w, "rates": query + rates_r}
 
 
-def advance_bytes(scheme, second: bool) -> int:
+def advance_bytes(scheme, second: bool, next_midpoint: bool = False) -> int:
     """Bytes per particle of the advance at the end of the rates pass (fused: the rates stay in
     registers; ``second``: reads the base state's record besides the evaluated one). It reads
-    x_ref for the list's skin test."""
+    x_ref for the list's skin test; ``next_midpoint``: also writes the extrapolated integrator's
+    next midpoint (record, u, e)."""
     r = _bytes("x0", "u", "e", "x_ref") + second * SIZE["record"]
-    return r + _bytes("record", "u", "e")
-
-
-def extrapolate_bytes() -> int:
-    """Bytes per particle of the extrapolated integrator's midpoint launch: it reads x0, x_ref (the skin
-    test), the material and two states (record, u, e) and writes the midpoint's."""
-    return _bytes("x0", "x_ref", "material") + 2 * _bytes("record", "u", "e") + _bytes("record", "u", "e")
+    return r + (1 + next_midpoint) * _bytes("record", "u", "e")
 
 
 def step_passes(scheme, listed: float, integrator: str = "midpoint") -> dict:
     """Floor bytes per particle-step by pass: two evaluations and the two integration launches (midpoint), or
-    the extrapolation, one evaluation and its advance (extrapolated)."""
+    one evaluation and its advance, which also writes the next midpoint (extrapolated)."""
     if integrator == "extrapolated":
         out = dict(evaluation_bytes(scheme, listed))
-        out["advance"] = advance_bytes(scheme, True)
-        out["extrapolate"] = extrapolate_bytes()
+        out["advance"] = advance_bytes(scheme, True, next_midpoint=True)
         return out
     out = {k: 2.0 * b for k, b in evaluation_bytes(scheme, listed).items()}
     out["advance"] = advance_bytes(scheme, False) + advance_bytes(scheme, True)

@@ -7,8 +7,10 @@ step: it predicts the midpoint from the last two states of one time step dt,
 
     y* = y^n + (y^n - y^{n-1}) / 2,      y^{n+1} = y^n + dt f(y*),
 
-(`extrapolate_kernel`). Since y^n - y^{n-1} = dt f(y*_{n-1}) = dt y'(t_n) + O(dt^2), y* is the
-midpoint to O(dt^2) and the step second order; on a linear f it is Adams-Bashforth 2.
+Since y^n - y^{n-1} = dt f(y*_{n-1}) = dt y'(t_n) + O(dt^2), y* is the midpoint to O(dt^2) and the
+step second order; on a linear f it is Adams-Bashforth 2. The advance that writes y^{n+1} also writes
+the next step's midpoint y^{n+1} + (y^{n+1} - y^n) / 2 (``Advance.next_midpoint``), from the values
+it holds, so the step needs no launch of its own for it.
 
 ``advance`` writes ``out = base + factor dt rates`` where the displacement rate is the
 velocity of the evaluated state. PRESCRIBED particles move with their prescribed velocity.
@@ -25,7 +27,8 @@ The advance also does the neighbour list's skin test on the state it writes (`ne
 At the end of a step it sets the list's rebuild flag when a particle's displacement since the
 build plus the half step dt/2 |U| it will move to the next midpoint reaches half the skin, so
 the next step's evaluations need no check launch of their own. The advance to a midpoint tests
-nothing: the step's start decided for both of its evaluations.
+nothing: the step's start decided for both of its evaluations. An advance that writes the next
+extrapolated midpoint tests the skin there, where the next step's one evaluation is.
 """
 
 from __future__ import annotations
@@ -66,11 +69,23 @@ class Advance:
     x_ref: wp.array(dtype=wp.vec2)  #: positions at the neighbour list's last build [m]
     limit: float  #: the skin test's threshold, skin / 2 (`neighbours.flag_if_due`); infinite at a midpoint [m]
     flag: wp.array(dtype=wp.int32)  #: the list's rebuild flag
+    #: 1: also write the next step's extrapolated midpoint out + (out - base) / 2 into the ``*_next`` arrays
+    #: (x and rho derived, p as in ``out``) and test the skin there; 0: test it at ``out`` (module docstring)
+    next_midpoint: int
+    x_next: wp.array(dtype=wp.vec2)
+    u_next: wp.array(dtype=wp.vec2)
+    v_next: wp.array(dtype=wp.vec2)
+    rho_next: wp.array(dtype=float)
+    e_next: wp.array(dtype=float)
+    p_next: wp.array(dtype=float)
+    S_next: wp.array(dtype=wp.mat22)
 
 
-def make_advance(model, base, v_eval, dt, factor, out, nb, end_of_step: bool) -> Advance:
+def make_advance(model, base, v_eval, dt, factor, out, nb, end_of_step: bool, next_midpoint=None) -> Advance:
     """The launch ``out = base + factor dt rates``; ``nb``: the neighbour list it tests. ``end_of_step``:
-    ``out`` starts the next step, whose rebuild the test decides; else ``out`` is a midpoint (no test)."""
+    ``out`` starts the next step, whose rebuild the test decides; else ``out`` is a midpoint (no test).
+    ``next_midpoint``: a `State` to take the next step's extrapolated midpoint (the skin is then tested
+    there)."""
     a = Advance()
     a.x0, a.u, a.v, a.e, a.p, a.S = model.x0, base.u, base.v, base.e, base.p, base.S
     a.v_eval, a.dt, a.factor = v_eval, dt, float(factor)
@@ -79,6 +94,10 @@ def make_advance(model, base, v_eval, dt, factor, out, nb, end_of_step: bool) ->
     a.e_out, a.p_out, a.S_out = out.e, out.p, out.S
     a.x_ref, a.flag = nb.x_ref, nb.flag
     a.limit = nb.limit if end_of_step else float("inf")
+    a.next_midpoint = int(next_midpoint is not None)
+    nxt = out if next_midpoint is None else next_midpoint  # not written when next_midpoint is 0
+    a.x_next, a.u_next, a.v_next, a.rho_next = nxt.x, nxt.u, nxt.v, nxt.rho
+    a.e_next, a.p_next, a.S_next = nxt.e, nxt.p, nxt.S
     return a
 
 
@@ -101,63 +120,40 @@ def advance_func(stress_pressure: bool):
         a.u_out[i] = un
         xn = a.x0[i] + un
         a.x_out[i] = xn
-        flag_if_due(xn, a.x_ref[i], vn, a.dt[0], a.limit, a.flag, 0)
         m = a.materials[a.material[i]]
-        en = a.e[i] + c * drho / m.rho0
+        e0 = a.e[i]
+        en = e0 + c * drho / m.rho0
         a.e_out[i] = en
         a.rho_out[i] = m.rho0 * (1.0 + en)
-        a.S_out[i] = a.S[i] + c * dS
-        if wp.static(stress_pressure) and m.fluid == 0:
-            a.p_out[i] = a.p[i] + c * dp
+        S0 = a.S[i]
+        Sn = S0 + c * dS
+        a.S_out[i] = Sn
+        integrated = wp.static(stress_pressure) and m.fluid == 0  # p from dp/dt, else from the EOS
+        p0 = float(0.0)
+        pn = m.c0 * m.c0 * m.rho0 * en
+        if integrated:
+            p0 = a.p[i]
+            pn = p0 + c * dp
+        a.p_out[i] = pn
+        if a.next_midpoint == 1:  # the extrapolated integrator: the next step's midpoint, its skin test there
+            u2 = un + 0.5 * (un - a.u[i])
+            x2 = a.x0[i] + u2
+            a.u_next[i] = u2
+            a.x_next[i] = x2
+            a.v_next[i] = vn + 0.5 * (vn - a.v[i])
+            e2 = en + 0.5 * (en - e0)
+            a.e_next[i] = e2
+            a.rho_next[i] = m.rho0 * (1.0 + e2)
+            a.S_next[i] = Sn + 0.5 * (Sn - S0)
+            if integrated:
+                a.p_next[i] = pn + 0.5 * (pn - p0)
+            else:
+                a.p_next[i] = m.c0 * m.c0 * m.rho0 * e2
+            flag_if_due(x2, a.x_ref[i], wp.vec2(), 0.0, a.limit, a.flag, 0)
         else:
-            a.p_out[i] = m.c0 * m.c0 * m.rho0 * en
+            flag_if_due(xn, a.x_ref[i], vn, a.dt[0], a.limit, a.flag, 0)
 
     return advance
-
-
-@functools.cache
-def extrapolate_kernel(stress_pressure: bool):
-    """The extrapolated midpoint ``mid = base + (base - prev) / 2`` of every real particle, x and rho
-    derived from u and e, p from the EOS as in `advance_func`; with the list's skin test at the
-    midpoint itself (the evaluation the list must serve next; ``limit`` half the skin)."""
-
-    @wp.kernel(module="unique", module_options={"enable_backward": False})
-    def extrapolate(x0: wp.array(dtype=wp.vec2), u: wp.array(dtype=wp.vec2), v: wp.array(dtype=wp.vec2),
-                    e: wp.array(dtype=float), p: wp.array(dtype=float), S: wp.array(dtype=wp.mat22),
-                    u_prev: wp.array(dtype=wp.vec2), v_prev: wp.array(dtype=wp.vec2), e_prev: wp.array(dtype=float),
-                    p_prev: wp.array(dtype=float), S_prev: wp.array(dtype=wp.mat22),
-                    material: wp.array(dtype=wp.int32), materials: wp.array(dtype=MaterialProps),
-                    x_out: wp.array(dtype=wp.vec2), u_out: wp.array(dtype=wp.vec2), v_out: wp.array(dtype=wp.vec2),
-                    rho_out: wp.array(dtype=float), e_out: wp.array(dtype=float), p_out: wp.array(dtype=float),
-                    S_out: wp.array(dtype=wp.mat22), x_ref: wp.array(dtype=wp.vec2), limit: float,
-                    flag: wp.array(dtype=wp.int32)):
-        i = wp.tid()
-        un = u[i] + 0.5 * (u[i] - u_prev[i])
-        u_out[i] = un
-        v_out[i] = v[i] + 0.5 * (v[i] - v_prev[i])
-        xn = x0[i] + un
-        x_out[i] = xn
-        flag_if_due(xn, x_ref[i], wp.vec2(), 0.0, limit, flag, 0)
-        m = materials[material[i]]
-        en = e[i] + 0.5 * (e[i] - e_prev[i])
-        e_out[i] = en
-        rho_out[i] = m.rho0 * (1.0 + en)
-        S_out[i] = S[i] + 0.5 * (S[i] - S_prev[i])
-        if wp.static(stress_pressure) and m.fluid == 0:
-            p_out[i] = p[i] + 0.5 * (p[i] - p_prev[i])
-        else:
-            p_out[i] = m.c0 * m.c0 * m.rho0 * en
-
-    return extrapolate
-
-
-def launch_extrapolate(scheme, model, base, prev, out, nb):
-    """``out`` = the extrapolated midpoint of ``base`` and ``prev`` (the state one step before), real
-    particles; sets the list ``nb``'s rebuild flag if ``out`` is due (`extrapolate_kernel`)."""
-    wp.launch(extrapolate_kernel(scheme.stress_pressure), dim=model.n_real,
-              inputs=[model.x0, base.u, base.v, base.e, base.p, base.S, prev.u, prev.v, prev.e, prev.p, prev.S,
-                      model.material, model.materials, out.x, out.u, out.v, out.rho, out.e, out.p, out.S,
-                      nb.x_ref, nb.limit, nb.flag], device=model.device)
 
 
 @functools.cache

@@ -23,11 +23,12 @@ stabilisation's (and L, which moves with the strain), so the step stays consiste
 order in dt in them; docs/PERFORMANCE.md item 16 has its speed and its beam accuracy.
 
 ``integrator = "extrapolated"`` (default "midpoint") evaluates the rates once a step instead of
-twice: the step's midpoint is extrapolated from the last two states (`integrate.py`), and the
-extrapolation also tests the list's skin at that midpoint, where the list is rebuilt when due. Each
-``advance`` call starts with one midpoint step (the history is the call's own, so a state the
-host wrote between calls, or a resumed run, starts afresh); docs/PERFORMANCE.md item 24 has its
-speed, stability and accuracy.
+twice: the step's midpoint is extrapolated from the last two states (`integrate.py`). The advance
+that ends a step writes the next step's midpoint (into ``mid`` and ``mid_next`` by turns: the rates
+pass reads the one it does not write) and tests the list's skin there, where the list is rebuilt
+when due. Each ``advance`` call starts with one midpoint step (the history is the call's own, so a
+state the host wrote between calls, or a resumed run, starts afresh); docs/PERFORMANCE.md item 24
+has its speed, stability and accuracy.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ import warp as wp
 
 from .boundary import Ghosts
 from .fields import NEIGHBOUR_GRADIENTS, GradientRecord, PairParams, make_fields
-from .integrate import Advance, launch_advance, launch_extrapolate, make_advance
+from .integrate import Advance, launch_advance, make_advance
 from .interactions import launch_rates, rates_kernel
 from .layout import strided_view
 from .model import Model, State
@@ -166,6 +167,8 @@ class Solver:
         self.scratch = Scratch(model.n_total, d, scheme.record, scheme.gradient == "quadratic")
         self.rates = Rates(model.n_total, d)
         self.mid = State(model.n_total, d)
+        #: the extrapolated integrator's second midpoint buffer (module docstring)
+        self.mid_next = State(model.n_total, d) if integrator == "extrapolated" else None
         self.dt = wp.zeros(1, dtype=float, device=d)
         self.prm = PairParams()
         self.prm.h, self.prm.radius = model.h, self.neighbours.radius
@@ -203,11 +206,11 @@ class Solver:
             self._fields[key] = (state, make_fields(state, self.model, self.scratch))
         return self._fields[key][1]
 
-    def _advance(self, base: State, evaluated: State, factor: float, out: State, end_of_step: bool):
-        key = (id(base), id(evaluated), factor, id(out), end_of_step)
+    def _advance(self, base: State, evaluated: State, factor: float, out: State, next_midpoint: State | None = None):
+        key = (id(base), id(evaluated), factor, id(out), id(next_midpoint))
         if key not in self._advances:
             adv = make_advance(self.model, base, evaluated.v, self.dt, factor, out, self.neighbours,
-                               end_of_step=end_of_step)
+                               end_of_step=factor == 1.0, next_midpoint=next_midpoint)
             self._advances[key] = (base, evaluated, out, adv)
         return self._advances[key][3]
 
@@ -240,12 +243,13 @@ class Solver:
                      m.device, self.build, advance, own_gradient=lagged)
 
     # -- time stepping ---------------------------------------------------------------
-    def step(self, state_in: State, state_out: State, check: bool = True):
+    def step(self, state_in: State, state_out: State, check: bool = True, next_midpoint: State | None = None):
         """One midpoint step; ``fused`` (default) advances inside the rates pass, else the rates
         are stored and a separate launch advances. ``check=False``: ``state_in`` was written by
-        this solver's previous step (its advance set the list's flag)."""
+        this solver's previous step (its advance set the list's flag). ``next_midpoint``: the end of
+        the step also writes the extrapolated integrator's next midpoint there."""
         for evaluated, factor, out in ((state_in, 0.5, self.mid), (self.mid, 1.0, state_out)):
-            adv = self._advance(state_in, evaluated, factor, out, end_of_step=factor == 1.0)
+            adv = self._advance(state_in, evaluated, factor, out, next_midpoint if factor == 1.0 else None)
             midpoint = evaluated is self.mid
             if self.fused:
                 self.evaluate(evaluated, adv, check, midpoint)
@@ -253,29 +257,31 @@ class Solver:
                 self.evaluate(evaluated, check=check, midpoint=midpoint)
                 launch_advance(self.scheme, self.model, adv, self.rates)
 
-    def extrapolated_step(self, state_in: State, state_out: State):
-        """One step of the extrapolated midpoint (`integrate.py`): ``state_out`` must hold the state one
-        step of the current dt before ``state_in`` (it is overwritten with the new one)."""
-        launch_extrapolate(self.scheme, self.model, state_in, state_out, self.mid, self.neighbours)
-        adv = self._advance(state_in, self.mid, 1.0, state_out, end_of_step=False)  # the next extrapolation tests
+    def extrapolated_step(self, state_in: State, state_out: State, mid: State, next_midpoint: State):
+        """One step of the extrapolated midpoint (`integrate.py`): the rates of ``mid``, which the step
+        before wrote, advance ``state_in`` into ``state_out``; the advance writes the next step's
+        midpoint into ``next_midpoint`` and tests the list's skin there."""
+        adv = self._advance(state_in, mid, 1.0, state_out, next_midpoint)
         if self.fused:
-            self.evaluate(self.mid, adv, extrapolated=True)
+            self.evaluate(mid, adv, extrapolated=True)
         else:
-            self.evaluate(self.mid, extrapolated=True)
+            self.evaluate(mid, extrapolated=True)
             launch_advance(self.scheme, self.model, adv, self.rates)
 
     def _double_step(self, a: State, b: State, first: bool, check: bool):
         """a -> b -> a: two steps of the integrator; ``first``: the first two of an ``advance`` call
-        (the extrapolated integrator's first is a midpoint step, which has no history to need)."""
+        (the extrapolated integrator's first is a midpoint step, which has no history to need; it
+        writes the second step's midpoint)."""
         if self.integrator == "midpoint":
             self.step(a, b, check=check)
             self.step(b, a, check=False)
             return
+        m1, m2 = self.mid, self.mid_next
         if first:
-            self.step(a, b, check=check)
+            self.step(a, b, check=check, next_midpoint=m2)
         else:
-            self.extrapolated_step(a, b)
-        self.extrapolated_step(b, a)
+            self.extrapolated_step(a, b, m1, m2)
+        self.extrapolated_step(b, a, m2, m1)
 
     def set_dt(self, dt: float):
         self.dt.fill_(float(dt))
@@ -314,9 +320,10 @@ class Solver:
         s1, s2 = State(self.model.n_total, self.model.device), State(self.model.n_total, self.model.device)
         s1.assign(like)
         self.neighbours.flag.fill_(1)  # the rebuild kernels too, which the graph may not run
-        self.step(s1, s2)
         if self.integrator == "extrapolated":
-            self.extrapolated_step(s2, s1)
+            self._double_step(s1, s2, first=True, check=True)
+        else:
+            self.step(s1, s2)
         wp.synchronize_device(self.model.device)
         for s in (s1, s2):
             self._fields.pop(id(s), None)
