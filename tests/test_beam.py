@@ -84,7 +84,7 @@ def test_extrapolated_integrator_beam_follows_the_midpoint_one(tmp_path, device)
     """The case key ``solver.integrator = "extrapolated"`` end to end (docs/PERFORMANCE.md item 24):
     riemann_sigma+test1 at H/dx = 6 over one period, against the same run with the midpoint integrator
     (second order both, so they agree far below the discretisation error): the tip deflection to 5e-4
-    of its amplitude (measured 9.9e-5 here, 1.3e-5 at H/dx = 10), the root moment to 1 % of its peak
+    of its amplitude (measured 1.0e-4 here, 1.3e-5 at H/dx = 10), the root moment to 1 % of its peak
     (measured 0.25 %). The runs must differ (the key reached the solver). With forward Euler in place of
     the extrapolation the run blows up within the period."""
     runs = {}

@@ -9,8 +9,8 @@ step: it predicts the midpoint from the last two states of one time step dt,
 
 Since y^n - y^{n-1} = dt f(y*_{n-1}) = dt y'(t_n) + O(dt^2), y* is the midpoint to O(dt^2) and the
 step second order; on a linear f it is Adams-Bashforth 2. The advance that writes y^{n+1} also writes
-the next step's midpoint y^{n+1} + (y^{n+1} - y^n) / 2 (``Advance.next_midpoint``), from the values
-it holds, so the step needs no launch of its own for it.
+the next step's midpoint y^{n+1} + (y^{n+1} - y^n) / 2 (``Advance.next_midpoint``) from the step's
+increments it holds, so the step needs no launch of its own for it.
 
 ``advance`` writes ``out = base + factor dt rates`` where the displacement rate is the
 velocity of the evaluated state. PRESCRIBED particles move with their prescribed velocity.
@@ -108,45 +108,45 @@ def advance_func(stress_pressure: bool):
     @wp.func
     def advance(a: Advance, i: int, drho: float, dv: wp.vec2, dS: wp.mat22, dp: float):
         c = a.dt[0] * a.factor
-        un = a.u[i]
         vn = wp.vec2()
+        du = wp.vec2()  # the step's displacement and velocity change
+        dvn = wp.vec2()
         if a.kind[i] == PRESCRIBED:
             vn = a.v_prescribed[i]
-            un = un + c * vn
+            du = c * vn
         else:
-            un = un + c * a.v_eval[i]
-            vn = a.v[i] + c * dv
+            du = c * a.v_eval[i]
+            dvn = c * dv
+            vn = a.v[i] + dvn
+        un = a.u[i] + du
         a.v_out[i] = vn
         a.u_out[i] = un
         xn = a.x0[i] + un
         a.x_out[i] = xn
         m = a.materials[a.material[i]]
-        e0 = a.e[i]
-        en = e0 + c * drho / m.rho0
+        de = c * drho / m.rho0
+        en = a.e[i] + de
         a.e_out[i] = en
         a.rho_out[i] = m.rho0 * (1.0 + en)
-        S0 = a.S[i]
-        Sn = S0 + c * dS
+        Sn = a.S[i] + c * dS
         a.S_out[i] = Sn
         integrated = wp.static(stress_pressure) and m.fluid == 0  # p from dp/dt, else from the EOS
-        p0 = float(0.0)
         pn = m.c0 * m.c0 * m.rho0 * en
         if integrated:
-            p0 = a.p[i]
-            pn = p0 + c * dp
+            pn = a.p[i] + c * dp
         a.p_out[i] = pn
-        if a.next_midpoint == 1:  # the extrapolated integrator: the next step's midpoint, its skin test there
-            u2 = un + 0.5 * (un - a.u[i])
+        if a.next_midpoint == 1:  # the extrapolated integrator: out + (out - base) / 2, the skin test there
+            u2 = un + 0.5 * du
             x2 = a.x0[i] + u2
             a.u_next[i] = u2
             a.x_next[i] = x2
-            a.v_next[i] = vn + 0.5 * (vn - a.v[i])
-            e2 = en + 0.5 * (en - e0)
+            a.v_next[i] = vn + 0.5 * dvn
+            e2 = en + 0.5 * de
             a.e_next[i] = e2
             a.rho_next[i] = m.rho0 * (1.0 + e2)
-            a.S_next[i] = Sn + 0.5 * (Sn - S0)
+            a.S_next[i] = Sn + 0.5 * (c * dS)
             if integrated:
-                a.p_next[i] = pn + 0.5 * (pn - p0)
+                a.p_next[i] = pn + 0.5 * (c * dp)
             else:
                 a.p_next[i] = m.c0 * m.c0 * m.rho0 * e2
             flag_if_due(x2, a.x_ref[i], wp.vec2(), 0.0, a.limit, a.flag, 0)
