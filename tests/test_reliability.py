@@ -69,6 +69,8 @@ BAD_OVERRIDES = [
     (["solver.cfl"], "expected section.key=value"),
     (["solver.integrator=leapfrog"], "solver.integrator = 'leapfrog': must be one of midpoint, extrapolated"),
     (["solver.integrator=extrapolated", "solver.midpoint_gradients=step_start"], "needs solver.integrator = 'midpoint'"),
+    (["solver.integrator=extrapolated", "solver.gradient=quadratic", "solver.cfl=0.2"],
+     "the stability limit with solver.gradient = 'quadratic' and solver.integrator = 'extrapolated'"),
 ]
 
 

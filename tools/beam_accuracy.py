@@ -9,7 +9,7 @@ A variant is ``scheme[+muscl][:gradient,momentum]``, e.g. ``delta``, ``riemann_p
 end time) are skipped, so an interrupted table resumes. Each row holds the report of
 ``warpsph report`` (period error against the thin-plate period, amplitude ratio per period,
 root-moment error) plus wall time, steps and ns per particle-step. The quadratic fit runs
-at its stability limit cfl = 0.2, the others at the case's 0.3.
+at its stability limit cfl = 0.2 (0.1 with --integrator extrapolated), the others at the case's 0.3.
 """
 
 import argparse
@@ -21,7 +21,7 @@ import warpsph
 from benchlib import at_least, device_arg, device_name, positive, variant_or_all_arg
 from warpsph.report import report
 from warpsph.runner import resolve_device
-from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_SCHEMES, parse_variant
+from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_SCHEMES, parse_variant, quadratic_max_cfl
 from warpsph.solver import INTEGRATORS
 
 BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
@@ -41,7 +41,7 @@ def overrides(variant: str, resolution: int, end: float, clamp: str, fast_math: 
          "solver.gradient": gradient, "solver.momentum": momentum, "time.end": end, "time.snapshot_interval": 0.0,
          "time.progress_interval": 60.0, "geometry.clamp": clamp}
     if gradient == "quadratic":
-        o["solver.cfl"] = QUADRATIC_MAX_CFL
+        o["solver.cfl"] = quadratic_max_cfl(integrator)
     if fast_math:
         o["solver.fast_math"] = True
     if integrator != "midpoint":

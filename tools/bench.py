@@ -70,7 +70,7 @@ import warp as wp
 from warpsph.layout import morton_order
 from warpsph.model import FREE, Material, Model, State
 from warpsph.neighbours import LANE_OPTIONS, SKIN, LoopBuild
-from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, parse_variant
+from warpsph.schemes import MUSCL_OPTIONS, parse_variant, quadratic_max_cfl
 from warpsph.smoothing import smoothing_funcs
 from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS, Solver, compile_pair_loops
 
@@ -133,7 +133,7 @@ def block_model(n, device, order="lattice"):
 def block_solver(model, label, skin=SKIN, lanes=1, use_graph=True, **build):
     """(solver, a, b) on ``model`` with variant ``label``, dt at the CFL limit, compiled and captured
     (``build``: the Solver's fast_math and max_registers)."""
-    cfl = QUADRATIC_MAX_CFL if parse_variant(label)[2] == "quadratic" else 0.3
+    cfl = quadratic_max_cfl(build.get("integrator", "midpoint")) if parse_variant(label)[2] == "quadratic" else 0.3
     solver = Solver(model, variant_scheme(label), cfl=cfl, skin=skin, lanes=lanes, use_graph=use_graph, **build)
     x = model.x0.numpy().astype(np.float64)
     a = model.state(v=block_velocity(x, 0.1))

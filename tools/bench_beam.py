@@ -20,7 +20,7 @@ import warpsph
 from warpsph.model import State
 from warpsph.neighbours import SKIN
 from warpsph.scenes import build_scene
-from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_MAX_CFL, parse_variant
+from warpsph.schemes import MUSCL_OPTIONS, parse_variant, quadratic_max_cfl
 from warpsph.solver import Solver
 
 from benchlib import at_least, device_arg, device_name, measure, output_arg, variant_or_all_arg, variant_scheme
@@ -34,14 +34,14 @@ def beam_solver(resolution, label, device, use_graph, skin=SKIN, lanes=1, order=
     ``build``: the Solver's fast_math and max_registers.
 
     ``a`` holds the initial state (first-mode velocity), ``b`` is the swap state; dt is the
-    acoustic CFL limit. The quadratic fit runs at its stability limit cfl = 0.2.
+    acoustic CFL limit. The quadratic fit runs at its stability limit cfl = 0.2 (0.1 with the extrapolated integrator).
     """
     scheme, muscl, gradient, momentum = parse_variant(label)
     o = {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl,
          "solver.gradient": gradient, "solver.momentum": momentum,
          "solver.particle_order": {"morton": "morton", "lattice": "scene"}[order]}
     if gradient == "quadratic":
-        o["solver.cfl"] = QUADRATIC_MAX_CFL
+        o["solver.cfl"] = quadratic_max_cfl(build.get("integrator", "midpoint"))
     case = warpsph.load_case(BEAM, o)
     scene = build_scene(case, device)
     m = scene.model

@@ -23,7 +23,8 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-from .schemes import GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_SCHEMES
+from .schemes import (GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_MAX_CFL_EXTRAPOLATED,
+                      QUADRATIC_SCHEMES)
 from .solver import INTEGRATORS, MIDPOINT_GRADIENTS
 
 
@@ -297,11 +298,17 @@ def _check_gradient(out: dict) -> list:
 
 
 def _check_integrator(out: dict) -> list:
-    s = out["solver"]
-    if s["integrator"] == "extrapolated" and s["midpoint_gradients"] != "fresh":
-        return ["solver.midpoint_gradients = 'step_start' needs solver.integrator = 'midpoint' (it reuses the "
-                "gradients of a step's first evaluation; the extrapolated integrator evaluates once a step)"]
-    return []
+    s, problems = out["solver"], []
+    if s["integrator"] != "extrapolated":
+        return problems
+    if s["midpoint_gradients"] != "fresh":
+        problems.append("solver.midpoint_gradients = 'step_start' needs solver.integrator = 'midpoint' (it reuses "
+                        "the gradients of a step's first evaluation; the extrapolated integrator evaluates once a step)")
+    if s["gradient"] == "quadratic" and s["cfl"] > QUADRATIC_MAX_CFL_EXTRAPOLATED:
+        problems.append(f"solver.cfl = {s['cfl']} is above {QUADRATIC_MAX_CFL_EXTRAPOLATED}, the stability limit "
+                        f"with solver.gradient = 'quadratic' and solver.integrator = 'extrapolated' (where the "
+                        f"midpoint integrator at CFL {QUADRATIC_MAX_CFL} costs as much; docs/PERFORMANCE.md item 24)")
+    return problems
 
 
 def validate(raw: dict, overrides: dict | None = None, path: Path | None = None, text: str = "") -> Case:

@@ -39,6 +39,15 @@ GRADIENT_OPTIONS = ("linear", "quadratic")
 MOMENTUM_OPTIONS = ("paper", "consistent")
 QUADRATIC_SCHEMES = ("plain", "delta", "riemann_p", "riemann_sigma")
 QUADRATIC_MAX_CFL = 0.2  #: measured stability limit of the quadratic fit with the midpoint stepper
+#: the quadratic fit's with the extrapolated integrator (solver.integrator): delta [quadratic, consistent] on the
+#: beam (H/dx = 6, ghost clamp, 3 ms) runs at 0.12 and blows up at 0.15; at H/dx = 10, CFL 0.2, both it and
+#: riemann_sigma+test1 [quadratic, consistent] blow up within 150 steps (docs/PERFORMANCE.md item 24)
+QUADRATIC_MAX_CFL_EXTRAPOLATED = 0.1
+
+
+def quadratic_max_cfl(integrator: str) -> float:
+    """The largest Courant number the quadratic fit is run at with ``integrator`` (solver.integrator)."""
+    return QUADRATIC_MAX_CFL_EXTRAPOLATED if integrator == "extrapolated" else QUADRATIC_MAX_CFL
 
 
 def parse_variant(label: str):
