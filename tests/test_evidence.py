@@ -171,6 +171,26 @@ def test_rings_scene_geometry_and_short_run(tmp_path):
     assert res.status == "ok" and st.assess_file(out).healthy
 
 
+def test_rings_bulge_stays_inside_the_scene_bounds(tmp_path):
+    """Through the impact the rings flatten and bulge in y past their outer radius; the scene's bounds
+    (the guard's domain) must hold them: a run to 0.8 ms ends ok, with particles beyond the rings' initial
+    height plus the guard's margin (0.061 m against 0.055 m; a box of the rings' own height stopped every
+    run at 0.54-0.74 ms as "particles outside the domain")."""
+    from warpsph.guard import MARGIN_CELLS
+    from warpsph.smoothing import SUPPORT
+
+    case = warpsph.load_case(ROOT / "cases" / "rings.toml", {"time.end": 8e-4, "time.snapshot_interval": 4e-4,
+                                                              "time.progress_interval": 1e9})  # the case's dx = 1 mm
+    out = tmp_path / "rings.h5"
+    res = warpsph.run(case, device="cpu", out=out, log=lambda msg: None)
+    assert res.status == "ok", res.status
+    scene = build_scene(case, "cpu")
+    old_top = case["geometry.outer_radius"] + (3 + MARGIN_CELLS) * SUPPORT * scene.model.h  # the guard's cell: 2h
+    with h5py.File(out) as f:
+        y = max(np.abs(f["snapshots"][k]["x"][:, 1]).max() for k in f["snapshots"])
+    assert y > old_top
+
+
 # -- sweeps --------------------------------------------------------------------------------
 
 def _spec(tmp_path, resolutions):

@@ -249,8 +249,10 @@ def build_rings(case, device) -> Scene:
         Probe("kinetic_energy", "kinetic_energy", unit="J / m", description="sum 1/2 m |v|^2 of all particles"),
         STRAIN_ENERGY,
     ]
+    # as high as wide: the rings flatten against each other and bulge in y (0.064 m at 1 ms, against the
+    # outer radius 0.04 m), which a box of the rings' own height would take for particles flying off
     reach = off + g["outer_radius"] + 3 * SUPPORT * h
-    bounds = (np.array([-reach, -g["outer_radius"] - 3 * SUPPORT * h]), np.array([reach, g["outer_radius"] + 3 * SUPPORT * h]))
+    bounds = (np.array([-reach, -reach]), np.array([reach, reach]))
     info = {"dx": dx, "h": h, "particles_per_ring": n1, "c0": mat.c0, "cl": mat.cl, "ct": mat.ct}
     return Scene(model, v, probes, bounds, info)
 
