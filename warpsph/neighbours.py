@@ -26,7 +26,9 @@ runs under ``wp.capture_if`` (a conditional node of the step's CUDA graph), so t
 stays free of host synchronisation. A rebuild keeps the promise only if the half step itself,
 ``dt/2 |U|``, stays below ``skin / 2`` (a particle moving 0.15 h in half a step, far beyond any
 acoustic CFL): `verify_half_step` tests that after a rebuild, and `overflow` reports a stale
-list otherwise. ``skin = 0`` rebuilds before every evaluation.
+list otherwise. ``skin = 0`` rebuilds before every evaluation. Under the extrapolated integrator
+(one evaluation a step, `solver.py`) the advance that ends a step tests the next step's midpoint
+itself, where that evaluation is, and a rebuild there serves that evaluation alone.
 
 Each particle's list is sorted by neighbour index, and the pair loops skip the listed points
 beyond 2h. The sums therefore run over exactly the pairs within 2h in ascending index order,

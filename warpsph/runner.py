@@ -256,9 +256,10 @@ def _progress_line(pr: ckpt.Progress, t_end: float, steps: int, span: float, ela
 
 
 #: appended to a failure found during the steps of the extrapolated integrator (its thinner stability margin)
-EXTRAPOLATED_HINT = ("; solver.integrator = 'extrapolated' is stable to about 60 % of the midpoint integrator's "
-                     "Courant number: lower solver.cfl (0.2 for the wedge with riemann_sigma + MUSCL) or use "
-                     "solver.integrator = 'midpoint' (docs/PERFORMANCE.md item 24)")
+EXTRAPOLATED_HINT = ("; if the run went unstable: solver.integrator = 'extrapolated' is stable to about 60 % of the "
+                     "midpoint integrator's Courant number, so lower solver.cfl (0.2 for the wedge with "
+                     "riemann_sigma + MUSCL) or a fixed time.dt, or use solver.integrator = 'midpoint' "
+                     "(docs/PERFORMANCE.md item 24)")
 
 
 def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, log, problem) -> RunResult:

@@ -211,8 +211,8 @@ class Solver:
         if key not in self._advances:
             adv = make_advance(self.model, base, evaluated.v, self.dt, factor, out, self.neighbours,
                                end_of_step=factor == 1.0, next_midpoint=next_midpoint)
-            self._advances[key] = (base, evaluated, out, adv)
-        return self._advances[key][3]
+            self._advances[key] = (base, evaluated, out, next_midpoint, adv)  # the states kept alive: ids unique
+        return self._advances[key][-1]
 
     def evaluate(self, state: State, advance: Advance | None = None, check: bool = True, midpoint: bool = False,
                  extrapolated: bool = False):
@@ -246,7 +246,8 @@ class Solver:
     def step(self, state_in: State, state_out: State, check: bool = True, next_midpoint: State | None = None):
         """One midpoint step; ``fused`` (default) advances inside the rates pass, else the rates
         are stored and a separate launch advances. ``check=False``: ``state_in`` was written by
-        this solver's previous step (its advance set the list's flag). ``next_midpoint``: the end of
+        this solver's previous midpoint step (its advance set the list's flag for this step; after an
+        extrapolated ``advance`` the flag is that of another state). ``next_midpoint``: the end of
         the step also writes the extrapolated integrator's next midpoint there."""
         for evaluated, factor, out in ((state_in, 0.5, self.mid), (self.mid, 1.0, state_out)):
             adv = self._advance(state_in, evaluated, factor, out, next_midpoint if factor == 1.0 else None)
