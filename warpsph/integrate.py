@@ -42,6 +42,25 @@ from .neighbours import flag_if_due
 
 
 @wp.struct
+class Written:
+    """The fields an advance writes of one `State` (x and rho derived from u and e)."""
+
+    x: wp.array(dtype=wp.vec2)
+    u: wp.array(dtype=wp.vec2)
+    v: wp.array(dtype=wp.vec2)
+    rho: wp.array(dtype=float)
+    e: wp.array(dtype=float)
+    p: wp.array(dtype=float)
+    S: wp.array(dtype=wp.mat22)
+
+
+def written(state) -> Written:
+    w = Written()
+    w.x, w.u, w.v, w.rho, w.e, w.p, w.S = state.x, state.u, state.v, state.rho, state.e, state.p, state.S
+    return w
+
+
+@wp.struct
 class Advance:
     """One integration launch: ``out = base + factor dt rates``, the displacement rate being
     ``v_eval`` (the velocity of the evaluated state)."""
@@ -59,26 +78,14 @@ class Advance:
     v_prescribed: wp.array(dtype=wp.vec2)
     material: wp.array(dtype=wp.int32)
     materials: wp.array(dtype=MaterialProps)
-    x_out: wp.array(dtype=wp.vec2)
-    u_out: wp.array(dtype=wp.vec2)
-    v_out: wp.array(dtype=wp.vec2)
-    rho_out: wp.array(dtype=float)
-    e_out: wp.array(dtype=float)
-    p_out: wp.array(dtype=float)
-    S_out: wp.array(dtype=wp.mat22)
+    out: Written
     x_ref: wp.array(dtype=wp.vec2)  #: positions at the neighbour list's last build [m]
     limit: float  #: the skin test's threshold, skin / 2 (`neighbours.flag_if_due`); infinite at a midpoint [m]
     flag: wp.array(dtype=wp.int32)  #: the list's rebuild flag
-    #: 1: also write the next step's extrapolated midpoint out + (out - base) / 2 into the ``*_next`` arrays
-    #: (x and rho derived, p as in ``out``) and test the skin there; 0: test it at ``out`` (module docstring)
+    #: 1: also write the next step's extrapolated midpoint out + (out - base) / 2 into ``next`` (x and rho
+    #: derived, p as in ``out``) and test the skin there; 0: test it at ``out`` (module docstring)
     next_midpoint: int
-    x_next: wp.array(dtype=wp.vec2)
-    u_next: wp.array(dtype=wp.vec2)
-    v_next: wp.array(dtype=wp.vec2)
-    rho_next: wp.array(dtype=float)
-    e_next: wp.array(dtype=float)
-    p_next: wp.array(dtype=float)
-    S_next: wp.array(dtype=wp.mat22)
+    next: Written
 
 
 def make_advance(model, base, v_eval, dt, factor, out, nb, end_of_step: bool, next_midpoint=None) -> Advance:
@@ -90,14 +97,11 @@ def make_advance(model, base, v_eval, dt, factor, out, nb, end_of_step: bool, ne
     a.x0, a.u, a.v, a.e, a.p, a.S = model.x0, base.u, base.v, base.e, base.p, base.S
     a.v_eval, a.dt, a.factor = v_eval, dt, float(factor)
     a.kind, a.v_prescribed, a.material, a.materials = model.kind, model.v_prescribed, model.material, model.materials
-    a.x_out, a.u_out, a.v_out, a.rho_out = out.x, out.u, out.v, out.rho
-    a.e_out, a.p_out, a.S_out = out.e, out.p, out.S
+    a.out = written(out)
     a.x_ref, a.flag = nb.x_ref, nb.flag
     a.limit = nb.limit if end_of_step else float("inf")
     a.next_midpoint = int(next_midpoint is not None)
-    nxt = out if next_midpoint is None else next_midpoint  # not written when next_midpoint is 0
-    a.x_next, a.u_next, a.v_next, a.rho_next = nxt.x, nxt.u, nxt.v, nxt.rho
-    a.e_next, a.p_next, a.S_next = nxt.e, nxt.p, nxt.S
+    a.next = written(out if next_midpoint is None else next_midpoint)  # not written when next_midpoint is 0
     return a
 
 
@@ -119,36 +123,36 @@ def advance_func(stress_pressure: bool):
             dvn = c * dv
             vn = a.v[i] + dvn
         un = a.u[i] + du
-        a.v_out[i] = vn
-        a.u_out[i] = un
+        a.out.v[i] = vn
+        a.out.u[i] = un
         xn = a.x0[i] + un
-        a.x_out[i] = xn
+        a.out.x[i] = xn
         m = a.materials[a.material[i]]
         de = c * drho / m.rho0
         en = a.e[i] + de
-        a.e_out[i] = en
-        a.rho_out[i] = m.rho0 * (1.0 + en)
+        a.out.e[i] = en
+        a.out.rho[i] = m.rho0 * (1.0 + en)
         Sn = a.S[i] + c * dS
-        a.S_out[i] = Sn
+        a.out.S[i] = Sn
         integrated = wp.static(stress_pressure) and m.fluid == 0  # p from dp/dt, else from the EOS
         pn = m.c0 * m.c0 * m.rho0 * en
         if integrated:
             pn = a.p[i] + c * dp
-        a.p_out[i] = pn
+        a.out.p[i] = pn
         if a.next_midpoint == 1:  # the extrapolated integrator: out + (out - base) / 2, the skin test there
             u2 = un + 0.5 * du
             x2 = a.x0[i] + u2
-            a.u_next[i] = u2
-            a.x_next[i] = x2
-            a.v_next[i] = vn + 0.5 * dvn
+            a.next.u[i] = u2
+            a.next.x[i] = x2
+            a.next.v[i] = vn + 0.5 * dvn
             e2 = en + 0.5 * de
-            a.e_next[i] = e2
-            a.rho_next[i] = m.rho0 * (1.0 + e2)
-            a.S_next[i] = Sn + 0.5 * (c * dS)
+            a.next.e[i] = e2
+            a.next.rho[i] = m.rho0 * (1.0 + e2)
+            a.next.S[i] = Sn + 0.5 * (c * dS)
             if integrated:
-                a.p_next[i] = pn + 0.5 * (c * dp)
+                a.next.p[i] = pn + 0.5 * (c * dp)
             else:
-                a.p_next[i] = m.c0 * m.c0 * m.rho0 * e2
+                a.next.p[i] = m.c0 * m.c0 * m.rho0 * e2
             flag_if_due(x2, a.x_ref[i], wp.vec2(), 0.0, a.limit, a.flag, 0)
         else:
             flag_if_due(xn, a.x_ref[i], vn, a.dt[0], a.limit, a.flag, 0)
