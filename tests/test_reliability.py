@@ -71,6 +71,7 @@ BAD_OVERRIDES = [
     (["solver.integrator=extrapolated", "solver.midpoint_gradients=step_start"], "needs solver.integrator = 'midpoint'"),
     (["solver.integrator=extrapolated", "solver.gradient=quadratic", "solver.cfl=0.2"],
      "the stability limit with solver.gradient = 'quadratic' and solver.integrator = 'extrapolated'"),
+    (["solver.gradient=quadratic", "solver.cfl=0.25"], "is above 0.2, the measured stability limit with solver.gradient"),
 ]
 
 

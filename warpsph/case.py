@@ -23,8 +23,8 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-from .schemes import (GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_MAX_CFL_EXTRAPOLATED,
-                      QUADRATIC_SCHEMES)
+from .schemes import (GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_MAX_CFL, QUADRATIC_SCHEMES,
+                      quadratic_max_cfl)
 from .solver import INTEGRATORS, MIDPOINT_GRADIENTS
 
 
@@ -291,24 +291,28 @@ def _check_gradient(out: dict) -> list:
     if s["gradient"] == "quadratic" and s["scheme"] not in QUADRATIC_SCHEMES:
         problems.append(f"solver.gradient = 'quadratic' is available for scheme {' or '.join(QUADRATIC_SCHEMES)} "
                         f"only (docs/PHYSICS.md)")
-    if s["gradient"] == "quadratic" and s["cfl"] > QUADRATIC_MAX_CFL:
-        problems.append(f"solver.cfl = {s['cfl']} is above {QUADRATIC_MAX_CFL}, the measured stability limit "
-                        f"with solver.gradient = 'quadratic'")
     return problems
+
+
+def _check_quadratic_cfl(out: dict) -> list:
+    s = out["solver"]
+    limit = quadratic_max_cfl(s["integrator"])
+    if s["gradient"] != "quadratic" or s["cfl"] <= limit:
+        return []
+    if limit == QUADRATIC_MAX_CFL:
+        return [f"solver.cfl = {s['cfl']} is above {limit}, the measured stability limit with solver.gradient = "
+                f"'quadratic'"]
+    return [f"solver.cfl = {s['cfl']} is above {limit}, the stability limit with solver.gradient = 'quadratic' and "
+            f"solver.integrator = 'extrapolated' (where the midpoint integrator at CFL {QUADRATIC_MAX_CFL} costs as "
+            f"much; docs/PERFORMANCE.md item 24)"]
 
 
 def _check_integrator(out: dict) -> list:
-    s, problems = out["solver"], []
-    if s["integrator"] != "extrapolated":
-        return problems
-    if s["midpoint_gradients"] != "fresh":
-        problems.append("solver.midpoint_gradients = 'step_start' needs solver.integrator = 'midpoint' (it reuses "
-                        "the gradients of a step's first evaluation; the extrapolated integrator evaluates once a step)")
-    if s["gradient"] == "quadratic" and s["cfl"] > QUADRATIC_MAX_CFL_EXTRAPOLATED:
-        problems.append(f"solver.cfl = {s['cfl']} is above {QUADRATIC_MAX_CFL_EXTRAPOLATED}, the stability limit "
-                        f"with solver.gradient = 'quadratic' and solver.integrator = 'extrapolated' (where the "
-                        f"midpoint integrator at CFL {QUADRATIC_MAX_CFL} costs as much; docs/PERFORMANCE.md item 24)")
-    return problems
+    s = out["solver"]
+    if s["integrator"] == "extrapolated" and s["midpoint_gradients"] != "fresh":
+        return ["solver.midpoint_gradients = 'step_start' needs solver.integrator = 'midpoint' (it reuses the "
+                "gradients of a step's first evaluation; the extrapolated integrator evaluates once a step)"]
+    return []
 
 
 def validate(raw: dict, overrides: dict | None = None, path: Path | None = None, text: str = "") -> Case:
@@ -344,7 +348,7 @@ def validate(raw: dict, overrides: dict | None = None, path: Path | None = None,
 
     # a check that reads a key already reported (absent from ``out``) is skipped; the others still run
     acoustic = SCENES[scene].acoustic if scene is not None else None
-    checks = [_check_muscl, _check_gradient, _check_integrator, _check_intervals, lambda o: _check_dt(o, acoustic),
+    checks = [_check_muscl, _check_gradient, _check_quadratic_cfl, _check_integrator, _check_intervals, lambda o: _check_dt(o, acoustic),
               lambda o: _check_hooks(o, schema, path)]
     if scene is not None:
         checks.insert(2, SCENES[scene].check)
