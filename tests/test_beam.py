@@ -86,20 +86,29 @@ def test_extrapolated_integrator_beam_follows_the_midpoint_one(tmp_path, device)
     (second order both, so they agree far below the discretisation error): the tip deflection to 5e-4
     of its amplitude (measured 1.0e-4 here, 1.3e-5 at H/dx = 10), the root moment to 1 % of its peak
     (measured 0.25 %). The runs must differ (the key reached the solver). With forward Euler in place of
-    the extrapolation the run blows up within the period."""
+    the extrapolation the run blows up within the period. The run with one pair loop a step
+    (``solver.midpoint_gradients = "previous_step"``) follows within 3 %."""
     runs = {}
-    for integrator in ("midpoint", "extrapolated"):
-        sub = tmp_path / integrator
+    for integrator, gradients in (("midpoint", "fresh"), ("extrapolated", "fresh"), ("extrapolated", "previous_step")):
+        sub = tmp_path / f"{integrator}_{gradients}"
         sub.mkdir()
         case, res, out = _run(sub, device, **{"solver.scheme": "riemann_sigma", "solver.muscl": "test1",
-                                              "time.end": 0.0075, "solver.integrator": integrator})
+                                              "time.end": 0.0075, "solver.integrator": integrator,
+                                              "solver.midpoint_gradients": gradients})
         assert res.status == "ok"
         with h5py.File(out) as f:
-            runs[integrator] = f["probes/tip_deflection"][()], f["probes/root_moment"][()]
-    (w0, m0), (w1, m1) = runs["midpoint"], runs["extrapolated"]
+            runs[gradients if integrator == "extrapolated" else integrator] = (f["probes/tip_deflection"][()],
+                                                                               f["probes/root_moment"][()])
+    (w0, m0), (w1, m1) = runs["midpoint"], runs["fresh"]
     assert len(w0) == len(w1) and not np.array_equal(w0, w1)
     assert np.abs(w1 - w0).max() < 5e-4 * np.abs(w0).max()
     assert np.abs(m1 - m0).max() < 1e-2 * np.abs(m0).max()
+    # one pair loop a step (solver.midpoint_gradients = "previous_step"): the MUSCL slopes lag one step, an
+    # effect first order in dt, twice step_start's (measured 1.6 % and 1.7 %; step_start 0.87 % and 0.90 %)
+    (w2, m2) = runs["previous_step"]
+    assert not np.array_equal(w2, w1)
+    assert np.abs(w2 - w0).max() < 3e-2 * np.abs(w0).max()
+    assert np.abs(m2 - m0).max() < 3e-2 * np.abs(m0).max()
 
 
 def test_metrics_on_exact_theory_signal():

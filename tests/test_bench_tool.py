@@ -54,16 +54,20 @@ def test_floor_counts(bench):
 def test_extrapolated_rows_and_floor(bench, tmp_path):
     """--integrators: a row set per integrator, each row naming its own; the extrapolated step's floor is one
     evaluation and its advance, with the base state's record read and the next midpoint written besides the
-    new state (68 + 52 + 52 bytes), against the midpoint step's two evaluations."""
+    new state (68 + 52 + 52 bytes), against the midpoint step's two evaluations; with previous_step the
+    evaluation is the rates pass alone, which reads and writes delta's grad rho record (2 x 8 bytes) and
+    reads no grad U."""
     out = tmp_path / "bench.json"
     bench.main(["--device", "cpu", "--sizes", "600", "--steps", "2", "--beam", "--schemes", "delta",
                 "--integrators", "midpoint", "extrapolated", "--midpoint-gradients", "fresh", "step_start",
-                "--json", str(out)])
+                "previous_step", "--json", str(out)])
     rows = [r for r in json.loads(out.read_text())["rows"] if r["variant"] != "baseline"]
-    assert [(r["integrator"], r["midpoint_gradients"]) for r in rows] == [
-        ("midpoint", "fresh"), ("extrapolated", "fresh"), ("midpoint", "step_start")]  # no extrapolated step_start
+    assert [(r["integrator"], r["midpoint_gradients"]) for r in rows] == [  # step_start and previous_step: one each
+        ("midpoint", "fresh"), ("extrapolated", "fresh"), ("midpoint", "step_start"), ("extrapolated", "previous_step")]
     ex = bench.step_passes(get_scheme("delta"), 30.0, "extrapolated")
     assert ex == {"renorm": 208, "rates": 200, "advance": 172}
+    one = bench.step_passes(get_scheme("delta"), 30.0, "extrapolated", "previous_step")
+    assert one == {"rates": 124 + 52 + 2 * 8, "advance": 172}
 
 
 def test_pass_times_both_loops(monkeypatch, tmp_path):

@@ -8,7 +8,7 @@ import warp as wp
 
 from helpers import STEEL, block_model, lattice
 from warpsph.interactions import launch_rates
-from warpsph.model import Wall
+from warpsph.model import FREE, Material, Model, Wall
 from warpsph.schemes import get_scheme
 from warpsph.solver import Solver
 
@@ -113,12 +113,13 @@ def test_own_gradient_with_lanes_gives_the_serial_rates(device, lanes, monkeypat
         assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max())
 
 
-def test_step_start_run_with_the_skin_list_equals_rebuilding_every_evaluation(device):
+@pytest.mark.parametrize("integrator,mode", [("midpoint", "step_start"), ("extrapolated", "previous_step")])
+def test_lagged_run_with_the_skin_list_equals_rebuilding_every_evaluation(device, integrator, mode):
     """Fast particles by a free-slip ghost wall: with skin 0 the midpoint rebuilds its list and
-    finds its ghosts again (other slots), so the step start's gradients must be mirrored into the
-    new slots; the run equals the skin-list run, which keeps the step start's slots, to round-off.
-    Without that mirror it fails (tried): the lattice row at 2h + 0.002 dx enters the band at the
-    first midpoint and shifts the slots after it."""
+    finds its ghosts again (other slots), so the lagged gradients (the step start's, or the previous
+    step's) must be mirrored into the new slots; the run equals the skin-list run, which keeps the
+    slots longer, to round-off. Without that mirror it fails (tried, step_start): the lattice row at
+    2h + 0.002 dx enters the band at the first midpoint and shifts the slots after it."""
     dx = 0.01
     x = lattice(12, 8, dx, origin=(0.0, 0.502 * dx))  # row 2 at 2h + 0.002 dx: it enters the band at once
     model = block_model(x, dx, device, walls=[Wall(point=(0.0, 0.0), normal=(0.0, 1.0), no_slip=False)],
@@ -128,10 +129,94 @@ def test_step_start_run_with_the_skin_list_equals_rebuilding_every_evaluation(de
     v[:, 1] = -np.abs(v[:, 1])  # towards the wall: rows enter and leave the ghost band
     out = {}
     for skin in (0.3, 0.0):
-        solver = Solver(model, get_scheme("riemann_sigma", "test1"), skin=skin, midpoint_gradients="step_start")
+        solver = Solver(model, get_scheme("riemann_sigma", "test1"), skin=skin, midpoint_gradients=mode,
+                        integrator=integrator)
         a, b = model.state(v=v), model.state()
         solver.set_dt(0.3 * solver.stable_dt(a))
         solver.advance(a, b, 60)
         out[skin] = a.x.numpy()[: len(x)], solver.neighbours.rebuilds()
     assert out[0.3][1] < out[0.0][1]
     assert np.allclose(out[0.3][0], out[0.0][0], rtol=0, atol=1e-6 * dx)
+
+
+# ``midpoint_gradients = "previous_step"`` (extrapolated integrator): the rates pass renormalises, the step's
+# only pair loop (`interactions.rates_kernel`, ``renormalises``); every record the flux reads, and none
+PREVIOUS_STEP = [("delta", "none"), ("riemann_p", "none"), ("riemann_p", "pu"), ("riemann_sigma", "none"),
+                 ("riemann_sigma", "test1"), ("riemann_sigma", "test2")]
+
+
+def _two_bodies(device, seed=5):
+    """Two blocks of two materials side by side in contact (gradients are taken over a particle's own body)."""
+    rng = np.random.default_rng(seed)
+    dx = 0.01
+    x = lattice(12, 9, dx) + rng.uniform(-0.1, 0.1, (108, 2)) * dx
+    soft = Material("soft", 2700.0, 70e9, 0.33)
+    material = (x[:, 0] > 6 * dx).astype(np.int32)
+    rho0 = np.where(material == 1, soft.density, STEEL.density)
+    n = len(x)
+    model = Model(x0=x, mass=rho0 * dx * dx, material=material, kind=np.full(n, FREE, np.int32),
+                  v_prescribed=np.zeros((n, 2)), materials=[STEEL, soft], dx=dx, h=1.5 * dx, device=device)
+    state = model.state(v=rng.normal(size=x.shape), rho=rho0 * (1 + 1e-3 * rng.normal(size=n)))
+    S = rng.normal(scale=1e7, size=(n, 2, 2))
+    state.S.assign((0.5 * (S + S.transpose(0, 2, 1))).astype(np.float32))
+    return model, state
+
+
+def _previous_step_solver(model, scheme):
+    return Solver(model, get_scheme(*scheme), integrator="extrapolated", midpoint_gradients="previous_step")
+
+
+@pytest.mark.parametrize("scheme", PREVIOUS_STEP, ids=["+".join(s) for s in PREVIOUS_STEP])
+def test_renormalising_pass_equals_the_two_passes(device, scheme):
+    """Given the gradients of the same state to read, the one pass that renormalises gives the rates of
+    the renormalisation pass plus the rates pass (L_i applied after the loop to grad U and eq. 45's face
+    term), to round-off, a no-slip ghost wall included; and the record it writes for the next step is the
+    renormalisation pass's (an independent sum). It fails with L_i left out of the written gradients or
+    of the strain rate, or with a neighbour of another body in M (tried)."""
+    for wall in (True, False, "two bodies"):
+        model, state = _body(device, wall is True) if wall != "two bodies" else _two_bodies(device)
+        solver = _previous_step_solver(model, scheme)
+        solver.evaluate(state)  # the renormalisation pass and the rates pass, into solver.scratch
+        r = solver.rates
+        ref = [a.numpy()[: model.n_real].copy() for a in (r.drho, r.dv, r.dS, r.dp)]
+        solver.evaluate(state, records=(solver.scratch, solver.scratch_next))
+        got = [a.numpy()[: model.n_real] for a in (r.drho, r.dv, r.dS, r.dp)]
+        for name, a, b in zip(("drho", "dv", "dS", "dp"), got, ref):
+            assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max()), (name, wall)
+        assert np.abs(ref[2]).max() > 0 and np.abs(ref[0]).max() > 0
+        for name in solver.scheme.record.names:
+            want = getattr(solver.scratch, name).numpy()[: model.n_real]
+            written = getattr(solver.scratch_next, name).numpy()[: model.n_real]
+            assert np.abs(want).max() > 0, name
+            assert np.allclose(written, want, rtol=1e-4, atol=1e-5 * np.abs(want).max()), (name, wall)
+
+
+def test_previous_step_lag_is_first_order_and_only_where_gradients_are_read(device):
+    """Over the same simulated time the run with the previous step's gradients differs from the extrapolated
+    run with fresh ones by an amount that halves with the time step (first order, as step_start's lag;
+    measured on the CPU: ratios 1.98 for riemann_sigma+test1, 1.94 for delta); riemann_sigma without MUSCL
+    reads no gradient of a neighbour and gives the fresh run to round-off (measured 1e-7)."""
+    model, _ = _body(device, wall=False)
+    v0 = np.random.default_rng(4).normal(size=(model.n_real, 2))
+
+    def run(scheme, mode, k):
+        solver = Solver(model, get_scheme(*scheme), integrator="extrapolated", midpoint_gradients=mode)
+        a, b = model.state(v=v0), model.state()
+        solver.set_dt(solver.stable_dt(a) / k)
+        solver.advance(a, b, 8 * k)
+        return np.concatenate([a.v.numpy()[: model.n_real].ravel(), a.S.numpy()[: model.n_real].ravel() / 1e7])
+
+    for scheme in (("riemann_sigma", "test1"), ("delta", "none")):
+        diff = [np.abs(run(scheme, "fresh", k) - run(scheme, "previous_step", k)).max() for k in (2, 4)]
+        assert diff[1] > 0 and 1.7 < diff[0] / diff[1] < 2.4, (scheme, diff)
+    fresh, one = run(("riemann_sigma", "none"), "fresh", 1), run(("riemann_sigma", "none"), "previous_step", 1)
+    assert np.abs(one - fresh).max() < 1e-5 * np.abs(fresh).max()
+
+
+def test_previous_step_is_refused_where_it_cannot_serve():
+    model, _ = _body("cpu")
+    with pytest.raises(ValueError, match="needs integrator = 'extrapolated'"):
+        Solver(model, get_scheme("delta"), midpoint_gradients="previous_step")
+    for variant in (("delta", "none", "quadratic", "paper"), ("riemann_sigma", "test1", "linear", "consistent")):
+        with pytest.raises(ValueError, match="linear fit and the paper's momentum"):
+            Solver(model, get_scheme(*variant), integrator="extrapolated", midpoint_gradients="previous_step")

@@ -118,13 +118,15 @@ def test_run_in_z_order_equals_the_run_in_scene_order(tmp_path):
             assert np.allclose(b, a, rtol=0, atol=1e-4 * np.abs(a).max()), name
 
 
-@pytest.mark.parametrize("integrator", ["midpoint", "extrapolated"])
-def test_z_order_run_resumes_bit_for_bit(tmp_path, integrator):
+@pytest.mark.parametrize("integrator,gradients", [("midpoint", "fresh"), ("extrapolated", "fresh"),
+                                                   ("extrapolated", "previous_step")])
+def test_z_order_run_resumes_bit_for_bit(tmp_path, integrator, gradients):
     """Checkpoints hold the state in storage order; the resumed build must store it alike. The extrapolated
     integrator keeps no history across a checkpoint: every advance call (one probe interval) starts with a
-    midpoint step, resumed or not."""
+    midpoint step, resumed or not, which also makes the gradients that previous_step's first pass reads."""
     whole, split = tmp_path / "whole.h5", tmp_path / "split.h5"
-    extra = {"time.snapshot_interval": 2e-4, "time.checkpoint_interval": 1e-4, "solver.integrator": integrator}
+    extra = {"time.snapshot_interval": 2e-4, "time.checkpoint_interval": 1e-4, "solver.integrator": integrator,
+             "solver.midpoint_gradients": gradients}
     warpsph.run(_beam_case("morton", **{"time.end": 4e-4, **extra}), device="cpu", out=whole, log=lambda m: None)
     warpsph.run(_beam_case("morton", **{"time.end": 2e-4, **extra}), device="cpu", out=split, log=lambda m: None)
     assert warpsph.resume(split, overrides={"time.end": 4e-4}, log=lambda m: None).status == "ok"

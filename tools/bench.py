@@ -203,16 +203,21 @@ def grid_bytes(cells: float) -> float:
     return _bytes("points", "cell", "id") + 2 * SIZE["pair"] + SIZE["cell"] + 8.0 * cells
 
 
-def evaluation_bytes(scheme, listed: float) -> dict:
+def evaluation_bytes(scheme, listed: float, one_pass: bool = False) -> dict:
     """Bytes per particle of each pass of one evaluation of the rates (see the module docstring).
 
     ``listed``: mean neighbour-list length; each pair loop streams the count and the list. The
-    list rebuild (lift, grid, list) is not counted: in these cases it runs once."""
+    list rebuild (lift, grid, list) is not counted: in these cases it runs once. ``one_pass``
+    (``midpoint_gradients = "previous_step"``): the rates pass alone, which reads the scheme's
+    gradient record and writes the next one."""
     quad = scheme.gradient == "quadratic"
     grads = [g for g, on in (("grad_rho", scheme.need_grad_rho), ("grad_p", scheme.need_grad_p),
                              ("grad_sigma", scheme.need_grad_sigma)) if on]
     uses_L = scheme.grad_v_from_faces or scheme.consistent
     query = SIZE["id"] * (1.0 + listed)
+    if one_pass:
+        record = _bytes(*grads) + ("grad_v_slope" in scheme.record.names) * SIZE["grad_v"]
+        return {"rates": query + _bytes("record", "mass", "material", "kind") + 2 * record}
     renorm_r = _bytes("record", "mass")
     renorm_w = _bytes("L", "grad_v", *grads) + quad * SIZE["K"]
     rates_r = (_bytes("record", "mass", "material", "kind", "grad_v", *grads)
@@ -229,11 +234,12 @@ def advance_bytes(scheme, second: bool, next_midpoint: bool = False) -> int:
     return r + (1 + next_midpoint) * _bytes("record", "u", "e")
 
 
-def step_passes(scheme, listed: float, integrator: str = "midpoint") -> dict:
+def step_passes(scheme, listed: float, integrator: str = "midpoint", midpoint_gradients: str = "fresh") -> dict:
     """Floor bytes per particle-step by pass: two evaluations and the two integration launches (midpoint), or
-    one evaluation and its advance, which also writes the next midpoint (extrapolated)."""
+    one evaluation and its advance, which also writes the next midpoint (extrapolated; with ``midpoint_gradients
+    = "previous_step"`` the evaluation is the rates pass alone)."""
     if integrator == "extrapolated":
-        out = dict(evaluation_bytes(scheme, listed))
+        out = dict(evaluation_bytes(scheme, listed, midpoint_gradients == "previous_step"))
         out["advance"] = advance_bytes(scheme, True, next_midpoint=True)
         return out
     out = {k: 2.0 * b for k, b in evaluation_bytes(scheme, listed).items()}
@@ -300,7 +306,7 @@ def solver_row(case, label, solver, a, b, args, bw, base_ns, **extra):
     steps, wall = measure(lambda k: solver.advance(a, b, k), solver.model.device, args.steps, args.target_s)
     finite = bool(np.isfinite(a.v.numpy()).all() and np.isfinite(a.S.numpy()).all())
     listed = float(nb.count.numpy().mean())
-    passes = step_passes(solver.scheme, listed, solver.integrator)
+    passes = step_passes(solver.scheme, listed, solver.integrator, solver.midpoint_gradients)
     return row(case, label, n, steps, wall, sum(passes.values()), bw, base_ns, finite=finite,
                graph=bool(solver.use_graph), floor_bytes_by_pass=passes, listed_per_particle=listed,
                rebuilds=nb.rebuilds() - builds, skin_h=nb.skin / solver.model.h, lanes=solver.lanes,
@@ -317,7 +323,7 @@ def format_row(r) -> str:
     name = (r["variant"] + ("" if r.get("resolution") is None else f" H/dx={r['resolution']}")
             + ("" if r.get("lanes", 1) == 1 else f" x{r['lanes']}") + (" fast" if r.get("fast_math") else "")
             + (f" r{r['max_registers']}" if r.get("max_registers") else "")
-            + (" ss" if r.get("midpoint_gradients", "fresh") == "step_start" else "")
+            + {"step_start": " ss", "previous_step": " ps"}.get(r.get("midpoint_gradients", "fresh"), "")
             + (" ex" if r.get("integrator", "midpoint") == "extrapolated" else "")
             + ("" if r.get("order", "lattice") == "lattice" else " " + r["order"]))
     return (f"{r['case']:5s} {name:34s} {r['n_particles']:8d} {r['steps']:7d} {r['wall_s']:7.3f} "
@@ -361,11 +367,12 @@ def parse_args(argv):
     p.add_argument("--max-registers", type=int, nargs="+", default=[0], help="register caps per thread of the pair "
                    "loops (CUDA __maxnreg__), one row set each; 0: the compiler's choice (default)")
     p.add_argument("--midpoint-gradients", nargs="+", default=["fresh"], choices=MIDPOINT_GRADIENTS,
-                   help="one row set each: fresh (renormalisation at both evaluations, default) or step_start "
-                   "(the midpoint reuses the step start's)")
+                   help="one row set each: fresh (renormalisation at every evaluation, default), step_start "
+                   "(the midpoint reuses the step start's; midpoint integrator) or previous_step (one pair loop a "
+                   "step; extrapolated integrator, linear fit and paper momentum)")
     p.add_argument("--integrators", nargs="+", default=["midpoint"], choices=INTEGRATORS,
                    help="one row set each: midpoint (two evaluations a step, default) or extrapolated (one; "
-                   "with midpoint gradients fresh only)")
+                   "with midpoint gradients fresh or previous_step)")
     p.add_argument("--block-lanes", type=int, choices=LANE_OPTIONS, nargs="+", help="lanes for the block rows (default: --lanes)")
     p.add_argument("--orders", nargs="+", default=["lattice"], choices=ORDERS, help="particle storage orders, one row "
                    "each: lattice (column by column, default), morton (Z-order), shuffled (random; block only)")
@@ -388,10 +395,17 @@ def parse_args(argv):
 
 def builds(args):
     """The Solver options of one row set each: fast_math x max_registers x midpoint_gradients x integrator
-    (the extrapolated integrator with fresh midpoint gradients only)."""
+    (step_start with the midpoint integrator only, previous_step with the extrapolated one only)."""
     return [{"fast_math": m == "fast", "max_registers": r or None, "midpoint_gradients": g, "integrator": i}
             for m in args.math for r in args.max_registers for g in args.midpoint_gradients for i in args.integrators
-            if i == "midpoint" or g == "fresh"]
+            if g == "fresh" or (g == "step_start") == (i == "midpoint")]
+
+
+def serves(label: str, build: dict) -> bool:
+    """Whether the Solver options ``build`` (one of `builds`) take the variant ``label``: previous_step
+    does not take the quadratic fit or the consistent momentum (`solver.check_previous_step`)."""
+    scheme = variant_scheme(label)
+    return build["midpoint_gradients"] != "previous_step" or (scheme.gradient == "linear" and not scheme.consistent)
 
 
 def run_points(args, dev, bw, emit, out_of_time):
@@ -402,7 +416,7 @@ def run_points(args, dev, bw, emit, out_of_time):
         for order in beam_orders:
             base = None
             for label, lanes, build in itertools.product(labels, args.lanes, builds(args)):
-                if out_of_time(f"beam {label} H/dx={res} {order} lanes={lanes} {build}"):
+                if not serves(label, build) or out_of_time(f"beam {label} H/dx={res} {order} lanes={lanes} {build}"):
                     continue
                 solver, a, b = beam_solver(res, label, dev, not args.no_graph, args.skin, lanes, order, **build)
                 if base is None:
@@ -415,7 +429,7 @@ def run_points(args, dev, bw, emit, out_of_time):
                 model = block_model(n, dev, order)
                 base = emit(baseline_row("block", model, args, bw, order=order))
             for label, lanes, build in itertools.product(variants, args.block_lanes or args.lanes, builds(args)):
-                if not out_of_time(f"block {label} N={n} {order} lanes={lanes} {build}"):
+                if serves(label, build) and not out_of_time(f"block {label} N={n} {order} lanes={lanes} {build}"):
                     emit(solver_row("block", label, *block_solver(model, label, args.skin, lanes, not args.no_graph,
                                                                   **build), args, bw,
                                     base["ns_per_particle_step"], order=order))
@@ -458,7 +472,8 @@ def main(argv=None):
         # the block and the beam are of one material: their Solvers build the one-material loops (`LoopBuild`)
         compile_pair_loops([(variant_scheme(v), LoopBuild(n, b["fast_math"], b["max_registers"], True)) for v in variants
                             for n in lanes for b in builds(args)], dev, 16,
-                           step_start="step_start" in args.midpoint_gradients)
+                           step_start="step_start" in args.midpoint_gradients,
+                           previous_step="previous_step" in args.midpoint_gradients)
         print(f"pair loops compiled in {time.perf_counter() - t0:.0f} s", flush=True)
     run_points(args, dev, bw, emit, out_of_time)
     out["elapsed_s"] = time.perf_counter() - t_start

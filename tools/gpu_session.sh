@@ -25,9 +25,10 @@
 #   tools/gpu_session.sh item23min    under 3.5 minutes: the 1 M block only, now and bench_head/, fresh and step_start,
 #                                  and the one-material pass times of riemann_sigma+test1
 #   tools/gpu_session.sh item19short  about 5 minutes: item19 without the fast-math and register-cap rows
-#   tools/gpu_session.sh target    under 4.5 minutes: the issue-7 target rows alone, riemann_sigma+test1 on the 1 M block,
-#                                  fresh, step_start and the extrapolated integrator, then on the H/dx = 20 beam (8 lanes),
-#                                  midpoint and extrapolated; then the integrators' CUDA tests (for a lease with little time)
+#   tools/gpu_session.sh target    under 5 minutes: the issue-7 target rows alone, riemann_sigma+test1 on the 1 M block,
+#                                  fresh, step_start and the extrapolated integrator (fresh and previous_step), then on the
+#                                  H/dx = 20 beam (8 lanes), midpoint and extrapolated (fresh and previous_step); then the
+#                                  integrators' CUDA tests (for a lease with little time)
 #   tools/gpu_session.sh fastacc   under 9 minutes: beam accuracy rows (ghost clamp, H/dx $RES, default 20) with exact
 #                                  and fast math (solver.fast_math), delta, riemann_sigma+test1 and riemann_p+pu
 #   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
@@ -150,11 +151,12 @@ item19short)
     tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_records.py 2>&1 \
     | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
 target)
-  timeout 130 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients fresh step_start \
-    --integrators midpoint extrapolated --budget-s 100 --json "$OUT/bench_target.json" 2>&1 | tee "$OUT/bench_target.txt"
-  timeout 50 $B --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 --integrators midpoint extrapolated \
-    --budget-s 35 --json "$OUT/bench_target_beam.json" 2>&1 | tee "$OUT/bench_target_beam.txt"
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 90 python3 -m pytest -q --tb=short -k "cuda and (extrapolated or second_order)" \
+  timeout 150 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients fresh step_start previous_step \
+    --integrators midpoint extrapolated --budget-s 120 --json "$OUT/bench_target.json" 2>&1 | tee "$OUT/bench_target.txt"
+  timeout 60 $B --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 --integrators midpoint extrapolated \
+    --midpoint-gradients fresh previous_step --budget-s 45 --json "$OUT/bench_target_beam.json" 2>&1 \
+    | tee "$OUT/bench_target_beam.txt"
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 90 python3 -m pytest -q --tb=short -k "cuda and (extrapolated or second_order or previous_step)" \
     tests/test_integrate.py tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 \
     | tee "$OUT/pytest_cuda_integrators.txt" ;;
 fastacc)

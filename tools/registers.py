@@ -110,6 +110,9 @@ def main(argv=None):
     p.add_argument("--fast-math", action="store_true")
     p.add_argument("--one-material", action="store_true",
                    help="build the loops of a one-material model (LoopBuild.one_material, as the Solver does for one)")
+    p.add_argument("--previous-step", action="store_true",
+                   help="also the rates pass that renormalises (midpoint_gradients = previous_step), row 'rates1', "
+                   "for the variants it serves")
     p.add_argument("--arch", type=int, default=90, help="compute capability x 10 (default 90: H100/H200)")
     p.add_argument("--cuobjdump", help="path of cuobjdump: adds the SASS instructions of each pair loop")
     args = p.parse_args(argv)
@@ -127,7 +130,10 @@ def main(argv=None):
             for lanes in args.lanes:
                 for cap in args.max_registers:
                     build = LoopBuild(lanes, args.fast_math, cap or None, args.one_material)
-                    for name, k in (("renorm", renormalise_kernel(scheme, build)), ("rates", rates_kernel(scheme, build, True))):
+                    kernels = [("renorm", renormalise_kernel(scheme, build)), ("rates", rates_kernel(scheme, build, True))]
+                    if args.previous_step and scheme.gradient == "linear" and not scheme.consistent:
+                        kernels.append(("rates1", rates_kernel(scheme, build, True, renormalises=True)))
+                    for name, k in kernels:
                         a = kernel_attributes(k, build.block_dim, args.arch, Path(tmp), args.cuobjdump)
                         allocated = -(-a["registers"] // 8) * 8  # registers are allocated 8 at a time per thread
                         blocks = min(32, REGISTERS_PER_SM // (allocated * build.block_dim))  # 32 blocks/SM at most

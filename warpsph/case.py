@@ -93,8 +93,9 @@ COMMON = {
         "cfl": Key(float, 0.3, lambda v: 0 < v <= 1.0, "in (0, 1]", "Courant number on c_l + |U|"),
         "h_over_dx": Key(float, 1.5, lambda v: 1.0 <= v <= 3.0, "in [1, 3]", "smoothing length / spacing"),
         "midpoint_gradients": Key(str, "fresh", lambda v: v in MIDPOINT_GRADIENTS, "one of " + ", ".join(MIDPOINT_GRADIENTS),
-                                  "fresh (the renormalisation pass at both evaluations of a step) | step_start (the "
-                                  "midpoint reuses the step start's; one pair loop fewer a step, docs/PERFORMANCE.md)"),
+                                  "fresh (the renormalisation pass at every evaluation) | step_start (the midpoint "
+                                  "reuses the step start's; one pair loop fewer a step) | previous_step (integrator "
+                                  "extrapolated: the previous step's, from its one pair loop; docs/PERFORMANCE.md)"),
         "integrator": Key(str, "midpoint", lambda v: v in INTEGRATORS, "one of " + ", ".join(INTEGRATORS),
                           "midpoint (explicit midpoint, two evaluations of the rates a step) | extrapolated (the "
                           "midpoint extrapolated from the last two steps: one evaluation a step, docs/PERFORMANCE.md)"),
@@ -309,9 +310,16 @@ def _check_quadratic_cfl(out: dict) -> list:
 
 def _check_integrator(out: dict) -> list:
     s = out["solver"]
-    if s["integrator"] == "extrapolated" and s["midpoint_gradients"] != "fresh":
+    if s["integrator"] == "extrapolated" and s["midpoint_gradients"] == "step_start":
         return ["solver.midpoint_gradients = 'step_start' needs solver.integrator = 'midpoint' (it reuses the "
                 "gradients of a step's first evaluation; the extrapolated integrator evaluates once a step)"]
+    if s["midpoint_gradients"] == "previous_step":
+        if s["integrator"] != "extrapolated":
+            return ["solver.midpoint_gradients = 'previous_step' needs solver.integrator = 'extrapolated' (it takes "
+                    "the gradients of the previous step's one evaluation)"]
+        if s["gradient"] != "linear" or s["momentum"] != "paper":
+            return ["solver.midpoint_gradients = 'previous_step' takes solver.gradient = 'linear' and solver.momentum "
+                    "= 'paper' (the quadratic fit's K and the consistent sums' L_j enter the pair terms)"]
     return []
 
 

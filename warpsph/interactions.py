@@ -21,75 +21,136 @@ advances the particle with its rates (`integrate.advance_func`) instead of stori
 """
 
 import functools
+import math
 from typing import Any
 
 import warp as wp
 
-from .fields import Fields, PairParams, mat23
+from .fields import Fields, PairParams, mat23, mat42
 from .integrate import Advance, advance_func
 from .model import FREE
 from .neighbours import LoopBuild, flat, lane_sum, launch_pairs, pair_thread
-from .renormalisation import own_weight
+from .renormalisation import EIG_FLOOR, guarded_inverse, own_weight
 from .smoothing import smoothing_funcs
-from .stress import deviatoric_rate, volumetric_rate
+from .stress import deviatoric_rate, sigma4, volumetric_rate
 
 
 @functools.cache
-def partial_sums(tensor: bool, divergence: bool):
+def partial_sums(tensor: bool, divergence: bool, gradients: tuple = ()):
     """``(pack, unpack, size)``: the rates pass's partial sums (D rho/Dt, DU/Dt and, where built, the
-    gradient sum of U: eq. 45's face term and/or the pass's own grad U; and the own div U) as one
-    float vector of ``size`` entries, reduced over a particle's lanes in one `lane_sum`."""
-    size = 3 + 4 * int(tensor) + int(divergence)
+    gradient sum of U: eq. 45's face term and/or the pass's own grad U; the own div U; and, for a pass
+    that renormalises, the ``gradients`` it sums for the next step, of "M", "gv", "gr", "gp", "gs":
+    M, grad U, grad rho, grad p and grad sigma unrenormalised) as one float vector of ``size``
+    entries, reduced over a particle's lanes in one `lane_sum`. Sums the build leaves out take no
+    room; unpack returns them as zeros."""
+    parts = [("drho", (1,), True), ("acc", (2,), True), ("face", (2, 2), tensor), ("div", (1,), divergence),
+             ("M", (2, 2), "M" in gradients), ("gv", (2, 2), "gv" in gradients), ("gr", (2,), "gr" in gradients),
+             ("gp", (2,), "gp" in gradients), ("gs", (4, 2), "gs" in gradients)]
+    at, size = {}, 0
+    for name, shape, used in parts:
+        at[name] = size
+        size += math.prod(shape) if used else 0
+    used = {name: on for name, _, on in parts}
     V = wp.types.vector(length=size, dtype=float)
     put2, get2 = flat((2,))
     put22, get22 = flat((2, 2))
-    at = 3 + 4 * int(tensor)
+    put42, get42 = flat((4, 2))
 
     @wp.func
-    def pack(acc_rho: float, acc: wp.vec2, face: wp.mat22, div: float):
+    def pack(acc_rho: float, acc: wp.vec2, face: wp.mat22, div: float, M: wp.mat22, gv: wp.mat22, gr: wp.vec2,
+             gp: wp.vec2, gs: mat42):
         s = V()
         s[0] = acc_rho
         s = wp.static(put2)(s, 1, acc)
         if wp.static(tensor):
             s = wp.static(put22)(s, 3, face)
         if wp.static(divergence):
-            s[wp.static(at)] = div
+            s[wp.static(at["div"])] = div
+        if wp.static(used["M"]):
+            s = wp.static(put22)(s, wp.static(at["M"]), M)
+        if wp.static(used["gv"]):
+            s = wp.static(put22)(s, wp.static(at["gv"]), gv)
+        if wp.static(used["gr"]):
+            s = wp.static(put2)(s, wp.static(at["gr"]), gr)
+        if wp.static(used["gp"]):
+            s = wp.static(put2)(s, wp.static(at["gp"]), gp)
+        if wp.static(used["gs"]):
+            s = wp.static(put42)(s, wp.static(at["gs"]), gs)
         return s
 
     @wp.func
     def unpack(s: Any):
         face = wp.mat22()
         div = float(0.0)
+        M = wp.mat22()
+        gv = wp.mat22()
+        gr = wp.vec2()
+        gp = wp.vec2()
+        gs = mat42()
         if wp.static(tensor):
             face = wp.static(get22)(s, 3)
         if wp.static(divergence):
-            div = s[wp.static(at)]
-        return s[0], wp.static(get2)(s, 1), face, div
+            div = s[wp.static(at["div"])]
+        if wp.static(used["M"]):
+            M = wp.static(get22)(s, wp.static(at["M"]))
+        if wp.static(used["gv"]):
+            gv = wp.static(get22)(s, wp.static(at["gv"]))
+        if wp.static(used["gr"]):
+            gr = wp.static(get2)(s, wp.static(at["gr"]))
+        if wp.static(used["gp"]):
+            gp = wp.static(get2)(s, wp.static(at["gp"]))
+        if wp.static(used["gs"]):
+            gs = wp.static(get42)(s, wp.static(at["gs"]))
+        return s[0], wp.static(get2)(s, 1), face, div, M, gv, gr, gp, gs
 
     return pack, unpack, size
 
 
+def renormalised_sums(scheme) -> tuple:
+    """The sums a rates pass that renormalises (``rates_kernel(..., renormalises=True)``) takes for the
+    next step's record besides M: grad U apart from eq. 45's face term where the record holds the
+    velocity slopes of a scheme with that term, and the gradients the record holds."""
+    names = scheme.record.names
+    return (("M",) + (("gv",) if "grad_v_slope" in names and scheme.grad_v_from_faces else ())
+            + (("gr",) if "grad_rho" in names else ()) + (("gp",) if "grad_p" in names else ())
+            + (("gs",) if "grad_sigma" in names else ()))
+
+
 @functools.cache
 def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, own_gradient: bool = False,
-                 dim: int = 2):
+                 renormalises: bool = False, dim: int = 2):
     """The rates pass, built as ``build`` says; ``fused`` advances the particle with its rates
     (`integrate.advance_func`) instead of storing them. ``own_gradient``: the pass sums the
     particle's renormalised grad U itself (eq. 30, with the L and K in the fields) instead of
     reading the renormalisation pass's, so that the fields' gradients may be those of an earlier
-    state (`Solver`, ``midpoint_gradients = "step_start"``)."""
+    state (`Solver`, ``midpoint_gradients = "step_start"``).
+
+    ``renormalises`` (`Solver`, ``midpoint_gradients = "previous_step"``): the pass is the step's only
+    pair loop. It sums M (eq. 20) beside the rates and applies L_i = M_i^-1 after the loop to the own
+    grad U (eq. 30) and eq. 45's face term, which are linear in the pair weight L_i grad W_ij; these
+    are the state's own. The neighbours' gradients the flux reads (the MUSCL slopes, delta's grad
+    rho) are those of ``f``'s record, written by the previous step's pass; the pass writes the
+    state's own into ``out``'s record for the next step (the renormalisation pass's outputs that the
+    record holds). The linear fit and the paper's momentum only: the quadratic fit's K and the
+    consistent sums' L_j enter the pair terms."""
+    if renormalises and (scheme.gradient != "linear" or scheme.consistent):
+        raise ValueError("a rates pass that renormalises takes the linear fit and the paper's momentum only")
     _, F = smoothing_funcs(dim)
     advance = advance_func(scheme.stress_pressure)
     flux = scheme.flux(build.one_material)
     read = scheme.reader(build.one_material)
     faces = scheme.grad_v_from_faces
     consistent = scheme.consistent
-    tensor = faces or own_gradient  # a grad U sum in the loop
+    own_sum = own_gradient or renormalises  # the loop sums the particle's own grad U
+    tensor = faces or own_sum  # a grad U sum in the loop
     divergence = consistent and faces and own_gradient  # the central div U apart from eq. 45's sum
     weight = own_weight(scheme.gradient == "quadratic")
+    gradients = renormalised_sums(scheme) if renormalises else ()
+    writes = scheme.record.names if renormalises else ()
     lanes = build.lanes
     thread = pair_thread(build)
     total = lane_sum(build)
-    pack, unpack, size = partial_sums(tensor, divergence)
+    pack, unpack, size = partial_sums(tensor, divergence, gradients)
     G = scheme.record.dtype
 
     @wp.kernel(**build.kernel_options())
@@ -106,6 +167,7 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         dS: wp.array(dtype=wp.mat22),
         dp: wp.array(dtype=float),
         adv: Advance,
+        out: Fields,  # under renormalises: the arrays of the record the pass writes for the next step
     ):
         a, b = wp.tid()
         t = wp.static(thread)(a, b, count)  # (i, lane, listed, real): a padding thread walks nothing
@@ -120,13 +182,18 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         h = prm.h
         xi = rec[i].x
         own = wp.static(read)(i, rec, constants, materials, grads)
-        Li = L[i]
+        Li = wp.mat22()  # under renormalises: M_i^-1, after the loop (the loop sums the raw weights grad W_ij)
+        if wp.static(not renormalises):
+            Li = L[i]
         Ki = mat23()  # the quadratic fit's K_i, read only under that fit
         if wp.static(scheme.gradient == "quadratic"):
             Ki = K[i]
+        si = wp.vec4()
+        if wp.static("gs" in gradients):
+            si = sigma4(own.p, own.S)
         # the partial sums, packed (`partial_sums`) and added to in place component by component: a sum
         # assigned inside the loop's branch costs a select per component and neighbour (item 18)
-        sums = wp.static(pack)(0.0, wp.vec2(), wp.mat22(), 0.0)
+        sums = wp.static(pack)(0.0, wp.vec2(), wp.mat22(), 0.0, wp.mat22(), wp.mat22(), wp.vec2(), wp.vec2(), mat42())
         for k in range(t[1], t[2], wp.static(lanes)):
             j = wp.max(index[k, i], 0)  # a listed index, >= 0: max tells the compiler, which drops Warp's
             # negative-index wrap from every array read at j (docs/PERFORMANCE.md item 18)
@@ -143,29 +210,61 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
                 fl = wp.static(flux)(own, other, x_ji, r, other.rho * q, gW, Vj, prm)
                 face = wp.mat22()  # eq. 45's face term, plus the own grad U (eq. 30) under own_gradient
                 div = float(0.0)  # the own div U, apart, where the consistent continuity needs it
+                Mp = wp.mat22()  # the renormalising pass's sums (see renormalisation.py)
+                gvp = wp.mat22()
+                grp = wp.vec2()
+                gpp = wp.vec2()
+                gsp = mat42()
                 if wp.static(tensor):
                     # own body only (see renormalisation.py): a 0/1 factor rather than a branch, whose
                     # merge would cost a select per component (item 18)
                     Vg = Vj * float(other.material == own.material)
-                    g = wp.static(weight)(Li, Ki, x_ji, r, gW, h)
+                    g = gW
+                    if wp.static(not renormalises):
+                        g = wp.static(weight)(Li, Ki, x_ji, r, gW, h)
+                    gV = g * Vg
                     du = wp.vec2()
                     if wp.static(faces):
                         du = 2.0 * fl.face_dv
-                    if wp.static(own_gradient):
+                    if wp.static(own_sum):
                         du += other.v - own.v
-                    face = wp.outer(du, g * Vg)
+                    face = wp.outer(du, gV)
                     if wp.static(divergence):
                         div = wp.dot(other.v - own.v, g) * Vg
-                pair = wp.static(pack)(fl.drho, fl.acc, face, div)
+                    if wp.static(renormalises):
+                        Mp = wp.outer(x_ji, gV)
+                    if wp.static("gv" in gradients):
+                        gvp = wp.outer(other.v - own.v, gV)
+                    if wp.static("gr" in gradients):
+                        grp = (other.rho - own.rho) * gV
+                    if wp.static("gp" in gradients):
+                        gpp = (other.p - own.p) * gV
+                    if wp.static("gs" in gradients):
+                        gsp = wp.outer(sigma4(other.p, other.S) - si, gV)
+                pair = wp.static(pack)(fl.drho, fl.acc, face, div, Mp, gvp, grp, gpp, gsp)
                 for c in range(wp.static(size)):
                     sums[c] += pair[c]
         if wp.static(lanes > 1):  # the lanes' partial sums, reduced together
             sums = wp.static(total)(sums, b)
-        acc_rho, acc, face, div = wp.static(unpack)(sums)
+        acc_rho, acc, face, div, M, gv_own, gr, gp, gs = wp.static(unpack)(sums)
         if t[3] == 0:
             return
         gv = face
-        if wp.static(not own_gradient):
+        if wp.static(renormalises):
+            Li = guarded_inverse(M, EIG_FLOOR)
+            gv = face * Li  # sum_j a_ij (x) L_i grad W_ij V_j = (sum_j a_ij (x) grad W_ij V_j) L_i (L_i symmetric)
+            if wp.static("grad_v_slope" in writes):
+                if wp.static("gv" in gradients):
+                    out.grad_v_slope[i] = gv_own * Li
+                else:
+                    out.grad_v_slope[i] = gv
+            if wp.static("grad_rho" in writes):
+                out.grad_rho[i] = Li * gr
+            if wp.static("grad_p" in writes):
+                out.grad_p[i] = Li * gp
+            if wp.static("grad_sigma" in writes):
+                out.grad_sigma[i] = gs * Li
+        if wp.static(not own_sum):
             gv += f.grad_v[i]
         if wp.static(consistent):
             if wp.static(not own_gradient):
@@ -190,11 +289,12 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
 
 
 def launch_rates(scheme, nb, fields: Fields, grads, prm: PairParams, kind, body_force, rates, n: int, device,
-                 build: LoopBuild = LoopBuild(), adv=None, own_gradient: bool = False):
+                 build: LoopBuild = LoopBuild(), adv=None, own_gradient: bool = False, out=None):
     """The rates pass over ``n`` real particles: into ``rates``, or, given ``adv`` (an `Advance`),
     straight into the advanced state (fused); ``grads``: `Scratch.record`; ``own_gradient``: see
-    `rates_kernel`."""
-    launch_pairs(rates_kernel(scheme, build, adv is not None, own_gradient), n,
+    `rates_kernel`; ``out`` (the `Fields` of another `Scratch`): the pass renormalises and writes the
+    next step's gradients there (`rates_kernel`, ``renormalises``)."""
+    launch_pairs(rates_kernel(scheme, build, adv is not None, own_gradient, out is not None), n,
                  [nb.count, nb.index, fields, grads, prm, kind, wp.vec2(*body_force), rates.drho, rates.dv, rates.dS, rates.dp,
-                  adv if adv is not None else Advance()],
+                  adv if adv is not None else Advance(), out if out is not None else Fields()],
                  build, device)

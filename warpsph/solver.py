@@ -29,6 +29,15 @@ pass reads the one it does not write) and tests the list's skin there, where the
 when due. Each ``advance`` call starts with one midpoint step (the history is the call's own, so a
 state the host wrote between calls, or a resumed run, starts afresh); docs/PERFORMANCE.md item 24
 has its speed, stability and accuracy.
+
+``midpoint_gradients = "previous_step"`` (extrapolated integrator, linear fit, paper momentum) makes the
+rates pass the step's only pair loop: it sums M beside the rates and applies L_i after the loop to the
+particle's own grad U (eq. 30) and eq. 45's face term, so these are the midpoint's own, while the
+neighbour-side gradients the flux reads (the MUSCL slopes, delta's grad rho) are those the previous
+step's pass wrote; it writes the midpoint's own for the next step (`interactions.rates_kernel`,
+``renormalises``; ``scratch`` and ``scratch_next`` by turns). The schemes that read no neighbour
+gradients (plain, riemann_p and riemann_sigma without MUSCL) lose nothing: their step is the
+extrapolated one with one pass fewer. docs/PERFORMANCE.md item 25 has its speed and accuracy.
 """
 
 from __future__ import annotations
@@ -82,7 +91,7 @@ class Rates:
         self.dp = wp.zeros(n, dtype=float, device=device)
 
 
-MIDPOINT_GRADIENTS = ("fresh", "step_start")
+MIDPOINT_GRADIENTS = ("fresh", "step_start", "previous_step")
 INTEGRATORS = ("midpoint", "extrapolated")  #: two evaluations of the rates a step, or one (module docstring)
 
 #: ``lanes=None`` on CUDA: (below this many real particles, lanes per particle), the first that applies;
@@ -90,6 +99,17 @@ INTEGRATORS = ("midpoint", "extrapolated")  #: two evaluations of the rates a st
 #: riemann_sigma+test1: best 8 (16 for delta) at 5 060 particles, 4 at 20 120, 2 at 50 000, 1 at
 #: 200 000 and 1 M; the bounds between are placed, not measured.
 LANES_BY_SIZE = ((10_000, 8), (32_768, 4), (100_000, 2))
+
+
+def check_previous_step(scheme: Scheme, integrator: str):
+    """ValueError unless ``midpoint_gradients = "previous_step"`` can serve ``scheme`` under ``integrator``
+    (module docstring)."""
+    if integrator != "extrapolated":
+        raise ValueError("midpoint_gradients = 'previous_step' takes the gradients of the previous step's one "
+                         "evaluation: it needs integrator = 'extrapolated'")
+    if scheme.gradient != "linear" or scheme.consistent:
+        raise ValueError(f"midpoint_gradients = 'previous_step' takes the linear fit and the paper's momentum "
+                         f"(the quadratic fit's K and the consistent sums' L_j enter the pair terms); got {scheme.label}")
 
 
 def default_lanes(device, n_real: int) -> int:
@@ -105,11 +125,13 @@ def one_material_loops(n_materials: int, is_cuda: bool) -> bool:
     return n_materials == 1 and is_cuda
 
 
-def compile_pair_loops(plans, device, max_workers: int = 8, stored: bool = False, step_start: bool = False):
+def compile_pair_loops(plans, device, max_workers: int = 8, stored: bool = False, step_start: bool = False,
+                       previous_step: bool = False):
     """Compile and load the two pair-loop kernels of each (scheme, LoopBuild) in ``plans`` (fused
     stepper; ``stored``: also the rates pass that stores its rates, as ``Solver.evaluate`` without
     an advance launches it; ``step_start``: also the midpoint's rates pass of ``midpoint_gradients =
-    "step_start"``) in parallel threads, e.g. before a benchmark sweep builds many Solvers (each
+    "step_start"``; ``previous_step``: also the rates pass that renormalises, of ``"previous_step"``, for the
+    schemes it serves) in parallel threads, e.g. before a benchmark sweep builds many Solvers (each
     otherwise compiles its own, one after the other, at its first step)."""
     device = wp.get_device(device)
     by_block = {}
@@ -120,6 +142,8 @@ def compile_pair_loops(plans, device, max_workers: int = 8, stored: bool = False
             kernels.append(rates_kernel(scheme, build, False))
         if step_start:
             kernels.append(rates_kernel(scheme, build, True, True))
+        if previous_step and scheme.gradient == "linear" and not scheme.consistent:
+            kernels.append(rates_kernel(scheme, build, True, renormalises=True))
         for k in kernels:
             by_block.setdefault(block, {})[id(k.module)] = k.module
     for block, modules in by_block.items():
@@ -137,15 +161,17 @@ class Solver:
                              f"got {midpoint_gradients!r}")
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
-        if integrator == "extrapolated" and midpoint_gradients != "fresh":
+        if integrator == "extrapolated" and midpoint_gradients == "step_start":
             raise ValueError("midpoint_gradients = 'step_start' reuses the gradients of a step's first evaluation, "
                              "which the extrapolated integrator does not make (one evaluation a step)")
+        if midpoint_gradients == "previous_step":
+            check_previous_step(scheme, integrator)
         #: "midpoint": two evaluations of the rates a step; "extrapolated": one (module docstring)
         self.integrator = integrator
         self.model = model
         self.scheme = scheme
-        #: "fresh": both evaluations of a step run the renormalisation pass; "step_start": the midpoint
-        #: reuses the step start's L, K and neighbour-side gradients (module docstring)
+        #: "fresh": every evaluation runs the renormalisation pass; "step_start": the midpoint reuses the step
+        #: start's L, K and neighbour-side gradients; "previous_step": one pair loop a step (module docstring)
         self.midpoint_gradients = midpoint_gradients
         self.cfl = float(cfl)
         d = model.device
@@ -165,6 +191,9 @@ class Solver:
         self.ghosts = Ghosts(model, nb.park)
         nb.ghost_count = self.ghosts.count  # the grid bins the live ghost slots only
         self.scratch = Scratch(model.n_total, d, scheme.record, scheme.gradient == "quadratic")
+        #: under "previous_step" the record the rates pass writes while it reads ``scratch``'s, by turns
+        self.scratch_next = (Scratch(model.n_total, d, scheme.record) if midpoint_gradients == "previous_step"
+                             else None)
         self.rates = Rates(model.n_total, d)
         self.mid = State(model.n_total, d)
         #: the extrapolated integrator's second midpoint buffer (module docstring)
@@ -200,10 +229,11 @@ class Solver:
             nb.verify_half_step(state.v, m.kind, m.v_prescribed, self.dt)
 
     # -- one evaluation of the rates --------------------------------------------------
-    def fields(self, state: State):
-        key = id(state)
+    def fields(self, state: State, scratch: Scratch | None = None):
+        scratch = self.scratch if scratch is None else scratch
+        key = (id(state), id(scratch))
         if key not in self._fields:
-            self._fields[key] = (state, make_fields(state, self.model, self.scratch))
+            self._fields[key] = (state, make_fields(state, self.model, scratch))
         return self._fields[key][1]
 
     def _advance(self, base: State, evaluated: State, factor: float, out: State, next_midpoint: State | None = None):
@@ -215,13 +245,15 @@ class Solver:
         return self._advances[key][-1]
 
     def evaluate(self, state: State, advance: Advance | None = None, check: bool = True, midpoint: bool = False,
-                 extrapolated: bool = False):
+                 extrapolated: bool = False, records: tuple | None = None):
         """The rates of ``state`` into ``self.rates``; or, given ``advance``, the advanced state
         written straight from the rates pass (fused). ``check=False``: the list's flag is already
         up to date for ``state`` (an advance of this solver wrote it). ``midpoint``: ``state`` is a
         step's midpoint, which the list built or kept at the step's start serves (no test; a skin
         of 0 rebuilds). ``extrapolated``: ``state`` is an extrapolated midpoint, whose extrapolation
-        set the list's flag for ``state`` itself; a rebuild then serves this evaluation alone."""
+        set the list's flag for ``state`` itself; a rebuild then serves this evaluation alone. ``records``:
+        (read, write) `Scratch` pair of a rates pass that renormalises (``midpoint_gradients =
+        "previous_step"``): it reads the neighbours' gradients of read and writes ``state``'s into write."""
         m, nb = self.model, self.neighbours
         rebuilt = not self._conditional or (midpoint and nb.skin == 0)  # every evaluation rebuilds
         if rebuilt:
@@ -234,13 +266,15 @@ class Solver:
             wp.capture_if(nb.flag, on_true=self._rebuild, state=state)
         lagged = midpoint and self.midpoint_gradients == "step_start"
         self.ghosts.fill(state, self.scheme)
-        f = self.fields(state)
-        if not lagged:
+        read, write = (self.scratch, None) if records is None else records
+        f = self.fields(state, read)
+        if not lagged and records is None:
             launch_renormalise(self.scheme, nb, f, m.h, m.n_real, m.device, self.build)
         if not lagged or rebuilt:  # a rebuild may have given the ghost slots other sources
             self.ghosts.mirror(f)
-        launch_rates(self.scheme, nb, f, self.scratch.record, self.prm, m.kind, m.body_force, self.rates, m.n_real,
-                     m.device, self.build, advance, own_gradient=lagged)
+        launch_rates(self.scheme, nb, f, read.record, self.prm, m.kind, m.body_force, self.rates, m.n_real,
+                     m.device, self.build, advance, own_gradient=lagged,
+                     out=None if write is None else self.fields(state, write))
 
     # -- time stepping ---------------------------------------------------------------
     def step(self, state_in: State, state_out: State, check: bool = True, next_midpoint: State | None = None):
@@ -263,10 +297,14 @@ class Solver:
         before wrote, advance ``state_in`` into ``state_out``; the advance writes the next step's
         midpoint into ``next_midpoint`` and tests the list's skin there."""
         adv = self._advance(state_in, mid, 1.0, state_out, next_midpoint)
+        records = None
+        if self.scratch_next is not None:  # "previous_step": the evaluation of mid_next reads scratch, mid's the other
+            records = ((self.scratch, self.scratch_next) if mid is self.mid_next
+                       else (self.scratch_next, self.scratch))
         if self.fused:
-            self.evaluate(mid, adv, extrapolated=True)
+            self.evaluate(mid, adv, extrapolated=True, records=records)
         else:
-            self.evaluate(mid, extrapolated=True)
+            self.evaluate(mid, extrapolated=True, records=records)
             launch_advance(self.scheme, self.model, adv, self.rates)
 
     def _double_step(self, a: State, b: State, first: bool, check: bool):
@@ -326,6 +364,5 @@ class Solver:
         else:
             self.step(s1, s2)
         wp.synchronize_device(self.model.device)
-        for s in (s1, s2):
-            self._fields.pop(id(s), None)
+        self._fields = {k: v for k, v in self._fields.items() if k[0] not in (id(s1), id(s2))}
         self._advances = {k: v for k, v in self._advances.items() if not {k[0], k[1], k[3]} & {id(s1), id(s2)}}
