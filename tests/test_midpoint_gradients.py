@@ -8,6 +8,7 @@ import warp as wp
 
 from helpers import STEEL, block_model, lattice
 from warpsph.interactions import launch_rates
+from warpsph.renormalisation import launch_renormalise
 from warpsph.model import FREE, Material, Model, Wall
 from warpsph.schemes import get_scheme
 from warpsph.solver import Solver
@@ -162,6 +163,21 @@ def _two_bodies(device, seed=5):
     return model, state
 
 
+def _two_pass_rates(solver, state):
+    """The renormalisation pass, the ghosts' mirror and the rates pass that reads them, launched one by one."""
+    m, r = solver.model, solver.rates
+    solver.neighbours.check(state.x, state.v, m.kind, m.v_prescribed, solver.dt)
+    if int(solver.neighbours.flag.numpy()[0]):
+        solver._rebuild(state)
+    solver.ghosts.fill(state, solver.scheme)
+    f = solver.fields(state)
+    launch_renormalise(solver.scheme, solver.neighbours, f, m.h, m.n_real, m.device, solver.build)
+    solver.ghosts.mirror(f)
+    launch_rates(solver.scheme, solver.neighbours, f, solver.scratch.record, solver.prm, m.kind, m.body_force, r,
+                 m.n_real, m.device, solver.build)
+    return [a.numpy()[: m.n_real].copy() for a in (r.drho, r.dv, r.dS, r.dp)]
+
+
 def _previous_step_solver(model, scheme):
     return Solver(model, get_scheme(*scheme), integrator="extrapolated", midpoint_gradients="previous_step")
 
@@ -176,9 +192,10 @@ def test_renormalising_pass_equals_the_two_passes(device, scheme):
     for wall in (True, False, "two bodies"):
         model, state = _body(device, wall is True) if wall != "two bodies" else _two_bodies(device)
         solver = _previous_step_solver(model, scheme)
-        solver.evaluate(state)  # the renormalisation pass and the rates pass, into solver.scratch
+        ref = _two_pass_rates(solver, state)  # into solver.scratch
         r = solver.rates
-        ref = [a.numpy()[: model.n_real].copy() for a in (r.drho, r.dv, r.dS, r.dp)]
+        # the schemes that read no gradient evaluate in one pass always (Solver.single_pass)
+        assert solver.single_pass == (not solver.scheme.record.names)
         solver.evaluate(state, records=(solver.scratch, solver.scratch_next))
         got = [a.numpy()[: model.n_real] for a in (r.drho, r.dv, r.dS, r.dp)]
         for name, a, b in zip(("drho", "dv", "dS", "dp"), got, ref):

@@ -22,7 +22,7 @@ from benchlib import at_least, device_arg, device_name, positive, variant_or_all
 from warpsph.report import report
 from warpsph.runner import resolve_device
 from warpsph.schemes import MUSCL_OPTIONS, QUADRATIC_SCHEMES, parse_variant, quadratic_max_cfl
-from warpsph.solver import INTEGRATORS
+from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS
 
 BEAM = Path(__file__).resolve().parents[1] / "cases" / "beam.toml"
 
@@ -35,7 +35,7 @@ def all_variants():
 
 
 def overrides(variant: str, resolution: int, end: float, clamp: str, fast_math: bool = False,
-              integrator: str = "midpoint") -> dict:
+              integrator: str = "midpoint", gradients: str = "fresh") -> dict:
     scheme, muscl, gradient, momentum = parse_variant(variant)
     o = {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl,
          "solver.gradient": gradient, "solver.momentum": momentum, "time.end": end, "time.snapshot_interval": 0.0,
@@ -46,6 +46,8 @@ def overrides(variant: str, resolution: int, end: float, clamp: str, fast_math: 
         o["solver.fast_math"] = True
     if integrator != "midpoint":
         o["solver.integrator"] = integrator
+    if gradients != "fresh":
+        o["solver.midpoint_gradients"] = gradients
     return o
 
 
@@ -59,6 +61,8 @@ def main():
     p.add_argument("--math", choices=("exact", "fast"), default="exact",
                    help="fast: solver.fast_math (CUDA's approximate division and square root in the pair loops)")
     p.add_argument("--integrator", choices=INTEGRATORS, default="midpoint", help="solver.integrator")
+    p.add_argument("--midpoint-gradients", choices=MIDPOINT_GRADIENTS, default="fresh",
+                   help="solver.midpoint_gradients (previous_step: with --integrator extrapolated)")
     p.add_argument("--table", default="out/beam_accuracy.jsonl")
     p.add_argument("--runs", default="out/accuracy_runs", help="folder for the runs' HDF5 files")
     a = p.parse_args()
@@ -71,18 +75,21 @@ def main():
         for line in table.read_text().splitlines():
             r = json.loads(line)
             done.add((r["variant"], r["resolution"], r["end"], r.get("clamp", "particles"), r.get("math", "exact"),
-                      r.get("integrator", "midpoint")))
+                      r.get("integrator", "midpoint"), r.get("midpoint_gradients", "fresh")))
     dev_name = device_name(resolve_device(a.device))
     for res in a.resolutions:
         for v in variants:
-            if (v, res, a.end, a.clamp, a.math, a.integrator) in done:
+            if (v, res, a.end, a.clamp, a.math, a.integrator, a.midpoint_gradients) in done:
                 continue
-            case = warpsph.load_case(BEAM, overrides(v, res, a.end, a.clamp, a.math == "fast", a.integrator))
+            case = warpsph.load_case(BEAM, overrides(v, res, a.end, a.clamp, a.math == "fast", a.integrator,
+                                                     a.midpoint_gradients))
             path = runs / (f"{v.replace(':', '_').replace(',', '_').replace('+', '_')}_{a.clamp}_{a.math}_r{res}"
-                           + ("" if a.integrator == "midpoint" else f"_{a.integrator}") + ".h5")
+                           + ("" if a.integrator == "midpoint" else f"_{a.integrator}")
+                           + ("" if a.midpoint_gradients == "fresh" else f"_{a.midpoint_gradients}") + ".h5")
             result = warpsph.run(case, device=a.device, out=path, log=lambda m: None)
             m = report(path)
-            m.update(variant=v, end=a.end, clamp=a.clamp, math=a.math, integrator=a.integrator, device_name=dev_name, ns_per_particle_step=result.ns_per_particle_step,
+            m.update(variant=v, end=a.end, clamp=a.clamp, math=a.math, integrator=a.integrator,
+                     midpoint_gradients=a.midpoint_gradients, device_name=dev_name, ns_per_particle_step=result.ns_per_particle_step,
                      steps_per_s=result.n_steps / max(result.wall_time_s, 1e-12))
             with table.open("a") as f:
                 f.write(json.dumps(m, default=float) + "\n")

@@ -45,7 +45,10 @@ counted for atomics, sort passes beyond one, or ghosts, which these cases do not
             evaluated state, already read); write the record, u and e (52)
 
 One step = 2 x (renorm + rates) + 2 advances (extrapolated: renorm + rates + 1 advance, which also
-writes the next step's midpoint). The list rebuild (lift, hash grid, list
+writes the next step's midpoint). Where an evaluation is the rates pass alone (the schemes that read
+no gradient, `solver.single_pass`, and ``--midpoint-gradients previous_step``) it reads the record,
+mass, material and kind and reads and writes the scheme's gradient record (the MUSCL slopes, grad
+rho), no L and no grad_v. The list rebuild (lift, hash grid, list
 fill) is not counted: with the default skin these cases never rebuild while timed (each row
 reports its rebuilds; ``--skin 0`` rebuilds before every evaluation). The baseline = grid
 build (read points, (cell, id) once to sort, sorted cells; write (cell, id), sorted (cell, id),
@@ -72,7 +75,7 @@ from warpsph.model import FREE, Material, Model, State
 from warpsph.neighbours import LANE_OPTIONS, SKIN, LoopBuild
 from warpsph.schemes import MUSCL_OPTIONS, parse_variant, quadratic_max_cfl
 from warpsph.smoothing import smoothing_funcs
-from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS, Solver, compile_pair_loops
+from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS, Solver, compile_pair_loops, single_pass
 
 from bench_beam import beam_solver
 from benchlib import (at_least, device_arg, device_name, measure, output_arg, positive, variant_arg,
@@ -236,13 +239,15 @@ def advance_bytes(scheme, second: bool, next_midpoint: bool = False) -> int:
 
 def step_passes(scheme, listed: float, integrator: str = "midpoint", midpoint_gradients: str = "fresh") -> dict:
     """Floor bytes per particle-step by pass: two evaluations and the two integration launches (midpoint), or
-    one evaluation and its advance, which also writes the next midpoint (extrapolated; with ``midpoint_gradients
-    = "previous_step"`` the evaluation is the rates pass alone)."""
+    one evaluation and its advance, which also writes the next midpoint (extrapolated). With ``midpoint_gradients
+    = "previous_step"``, and for the schemes that read no gradient (`solver.single_pass`), an evaluation is the
+    rates pass alone."""
+    one_pass = single_pass(scheme) or midpoint_gradients == "previous_step"
     if integrator == "extrapolated":
-        out = dict(evaluation_bytes(scheme, listed, midpoint_gradients == "previous_step"))
+        out = dict(evaluation_bytes(scheme, listed, one_pass))
         out["advance"] = advance_bytes(scheme, True, next_midpoint=True)
         return out
-    out = {k: 2.0 * b for k, b in evaluation_bytes(scheme, listed).items()}
+    out = {k: 2.0 * b for k, b in evaluation_bytes(scheme, listed, one_pass).items()}
     out["advance"] = advance_bytes(scheme, False) + advance_bytes(scheme, True)
     return out
 

@@ -35,9 +35,12 @@ rates pass the step's only pair loop: it sums M beside the rates and applies L_i
 particle's own grad U (eq. 30) and eq. 45's face term, so these are the midpoint's own, while the
 neighbour-side gradients the flux reads (the MUSCL slopes, delta's grad rho) are those the previous
 step's pass wrote; it writes the midpoint's own for the next step (`interactions.rates_kernel`,
-``renormalises``; ``scratch`` and ``scratch_next`` by turns). The schemes that read no neighbour
-gradients (plain, riemann_p and riemann_sigma without MUSCL) lose nothing: their step is the
-extrapolated one with one pass fewer. docs/PERFORMANCE.md item 25 has its speed and accuracy.
+``renormalises``; ``scratch`` and ``scratch_next`` by turns).
+
+The schemes whose flux reads no gradient at all (plain, riemann_p and riemann_sigma without MUSCL,
+under the linear fit and the paper's momentum) take that pass at every evaluation, with either
+integrator and nothing lagged (``Solver.single_pass``): two pair loops a midpoint step instead of four,
+one an extrapolated step. docs/PERFORMANCE.md item 25 has the speed and the accuracy of both.
 """
 
 from __future__ import annotations
@@ -112,6 +115,11 @@ def check_previous_step(scheme: Scheme, integrator: str):
                          f"(the quadratic fit's K and the consistent sums' L_j enter the pair terms); got {scheme.label}")
 
 
+def single_pass(scheme: Scheme) -> bool:
+    """Whether `Solver` evaluates ``scheme`` in one pair loop (`Solver.single_pass`)."""
+    return not scheme.record.names and scheme.gradient == "linear" and not scheme.consistent
+
+
 def default_lanes(device, n_real: int) -> int:
     """Threads per particle in the pair loops when the caller does not choose: one on the CPU."""
     if not wp.get_device(device).is_cuda:
@@ -137,13 +145,16 @@ def compile_pair_loops(plans, device, max_workers: int = 8, stored: bool = False
     by_block = {}
     for scheme, build in plans:
         block = build.block_dim if device.is_cuda or (build.lanes > 1 and wp.config.enable_cpu_blocks) else None
-        kernels = [renormalise_kernel(scheme, build), rates_kernel(scheme, build, True)]
-        if stored:
-            kernels.append(rates_kernel(scheme, build, False))
-        if step_start:
-            kernels.append(rates_kernel(scheme, build, True, True))
-        if previous_step and scheme.gradient == "linear" and not scheme.consistent:
-            kernels.append(rates_kernel(scheme, build, True, renormalises=True))
+        if single_pass(scheme):
+            kernels = [rates_kernel(scheme, build, fused, renormalises=True) for fused in (True, False)[: 1 + stored]]
+        else:
+            kernels = [renormalise_kernel(scheme, build), rates_kernel(scheme, build, True)]
+            if stored:
+                kernels.append(rates_kernel(scheme, build, False))
+            if step_start:
+                kernels.append(rates_kernel(scheme, build, True, True))
+            if previous_step and scheme.gradient == "linear" and not scheme.consistent:
+                kernels.append(rates_kernel(scheme, build, True, renormalises=True))
         for k in kernels:
             by_block.setdefault(block, {})[id(k.module)] = k.module
     for block, modules in by_block.items():
@@ -213,6 +224,15 @@ class Solver:
         self._rebuild(model.state(), allocate=True)
 
     @property
+    def single_pass(self) -> bool:
+        """Whether every evaluation is the rates pass alone, which renormalises (`interactions.rates_kernel`,
+        ``renormalises``): the scheme's flux reads no gradient (plain, riemann_p and riemann_sigma without
+        MUSCL, under the linear fit and the paper's momentum), so the pass sums what the renormalisation
+        pass would give it, with nothing lagged, and the step runs half the pair loops
+        (docs/PERFORMANCE.md item 25)."""
+        return single_pass(self.scheme)
+
+    @property
     def lanes(self) -> int:
         """Threads per particle in the pair loops (`neighbours.launch_pairs`)."""
         return self.build.lanes
@@ -264,13 +284,16 @@ class Solver:
             if check:
                 nb.check(state.x, state.v, m.kind, m.v_prescribed, self.dt)
             wp.capture_if(nb.flag, on_true=self._rebuild, state=state)
-        lagged = midpoint and self.midpoint_gradients == "step_start"
+        single = self.single_pass
+        lagged = midpoint and self.midpoint_gradients == "step_start" and not single
         self.ghosts.fill(state, self.scheme)
-        read, write = (self.scratch, None) if records is None else records
+        if single or records is None:
+            records = (self.scratch, self.scratch if single else None)
+        read, write = records
         f = self.fields(state, read)
-        if not lagged and records is None:
+        if not lagged and write is None:
             launch_renormalise(self.scheme, nb, f, m.h, m.n_real, m.device, self.build)
-        if not lagged or rebuilt:  # a rebuild may have given the ghost slots other sources
+        if (not lagged or rebuilt) and not single:  # a rebuild may have given the ghost slots other sources
             self.ghosts.mirror(f)
         launch_rates(self.scheme, nb, f, read.record, self.prm, m.kind, m.body_force, self.rates, m.n_real,
                      m.device, self.build, advance, own_gradient=lagged,
