@@ -211,6 +211,7 @@ def test_unstable_run_is_stopped_with_last_good_snapshot(capsys, tmp_path, integ
     assert rc == 3
     assert "warpsph: failed: runaway kinetic energy at step" in err and "Traceback" not in err
     assert ("lower solver.cfl" in err) == (integrator == "extrapolated")
+    assert ("solver.midpoint_gradients = 'previous_step' widens it" in err) == (integrator == "extrapolated")
     with h5py.File(out) as f:
         status = f.attrs["status"]
         assert status.startswith("failed: runaway kinetic energy") and not f.attrs["complete"]

@@ -26,7 +26,8 @@
 #                                  and the one-material pass times of riemann_sigma+test1
 #   tools/gpu_session.sh item19short  about 5 minutes: item19 without the fast-math and register-cap rows
 #   tools/gpu_session.sh target    under 5 minutes: the issue-7 target rows alone, riemann_sigma+test1 on the 1 M block,
-#                                  fresh, step_start and the extrapolated integrator (fresh and previous_step), then on the
+#                                  fresh, step_start and the extrapolated integrator (fresh and previous_step, the last
+#                                  also with a register cap of 96), then on the
 #                                  H/dx = 20 beam (8 lanes), midpoint and extrapolated (fresh and previous_step); then the
 #                                  integrators' CUDA tests (for a lease with little time)
 #   tools/gpu_session.sh fastacc   under 9 minutes: beam accuracy rows (ghost clamp, H/dx $RES, default 20) with exact
@@ -153,6 +154,9 @@ item19short)
 target)
   timeout 150 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients fresh step_start previous_step \
     --integrators midpoint extrapolated --budget-s 120 --json "$OUT/bench_target.json" 2>&1 | tee "$OUT/bench_target.txt"
+  timeout 40 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients previous_step \
+    --integrators extrapolated --max-registers 96 --budget-s 25 --json "$OUT/bench_target_r96.json" 2>&1 \
+    | tee "$OUT/bench_target_r96.txt"  # the one pass at 20 warps per multiprocessor (40 B spilled) instead of 16
   timeout 60 $B --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 --integrators midpoint extrapolated \
     --midpoint-gradients fresh previous_step --budget-s 45 --json "$OUT/bench_target_beam.json" 2>&1 \
     | tee "$OUT/bench_target_beam.txt"

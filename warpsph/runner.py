@@ -255,16 +255,20 @@ def _progress_line(pr: ckpt.Progress, t_end: float, steps: int, span: float, ela
             f"{steps / max(elapsed, 1e-12):8.0f} steps/s  ETA {eta:6.0f} s")
 
 
-#: appended to a failure found during the steps of the extrapolated integrator (its thinner stability margin)
-EXTRAPOLATED_HINT = ("; if the run went unstable: solver.integrator = 'extrapolated' is stable to about 60 % of the "
-                     "midpoint integrator's Courant number, so lower solver.cfl (0.2 for the wedge with "
-                     "riemann_sigma + MUSCL) or a fixed time.dt, or use solver.integrator = 'midpoint' "
-                     "(docs/PERFORMANCE.md item 24)")
+def extrapolated_hint(midpoint_gradients: str) -> str:
+    """Appended to a failure found during the steps of the extrapolated integrator (its thinner stability
+    margin); with fresh gradients it also names previous_step, which widens the MUSCL variants' margin."""
+    widen = ("" if midpoint_gradients == "previous_step" else
+             "; with riemann_p + pu or riemann_sigma + MUSCL, solver.midpoint_gradients = 'previous_step' "
+             "widens it (to CFL 0.63 on the beam; the wedge runs at 0.3)")
+    return ("; if the run went unstable: solver.integrator = 'extrapolated' is stable to about 60 % of the "
+            f"midpoint integrator's Courant number{widen}; else lower solver.cfl or set a fixed time.dt, or use "
+            "solver.integrator = 'midpoint' (docs/PERFORMANCE.md items 24 and 25)")
 
 
 def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, log, problem) -> RunResult:
     """Step from ``pr`` to ``time.end``; write outputs; stop on a guard failure or a signal."""
-    hint = EXTRAPOLATED_HINT if sim.solver.integrator == "extrapolated" else ""
+    hint = extrapolated_hint(sim.solver.midpoint_gradients) if sim.solver.integrator == "extrapolated" else ""
     t_cfg = sim.case.data["time"]
     t_end, interval, dt_fixed = t_cfg["end"], t_cfg["probe_interval"], t_cfg["dt"]
     snap_every = t_cfg["snapshot_interval"] or math.inf
