@@ -6,7 +6,8 @@
         --chart docs/figures/beam_long_run.png
 
 A variant is ``scheme[+muscl][:gradient,momentum]`` (``warpsph.schemes.parse_variant``), run
-with the case settings of ``tools/beam_accuracy.py`` (the quadratic fit at cfl 0.2) for
+with the case settings of ``tools/beam_accuracy.py`` (the quadratic fit at cfl 0.2; ``--integrator`` and
+``--midpoint-gradients`` set the stepper, the quadratic fit then at that integrator's limit) for
 ``periods`` thin-plate periods (T = 7.2896 ms). Each finished run appends one row to the
 table: period, the tip-deflection peaks (one per half period, between zero crossings), the
 amplitude of each period over the first one, and the total energy E = kinetic + strain
@@ -37,12 +38,14 @@ from warpsph.beam_theory import BeamTheory
 from warpsph.case import CaseError
 from warpsph.report import beam_metrics, half_period_extrema, zero_crossings
 from warpsph.runner import resolve_device, resume
+from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS
 
 SAMPLES_PER_PERIOD = 32  #: energy samples kept per theoretical period in a row
 
 
 def row_key(r) -> tuple:
-    return r["variant"], r["clamp"], r["resolution"], r["periods"]
+    return (r["variant"], r["clamp"], r["resolution"], r["periods"], r.get("integrator", "midpoint"),
+            r.get("midpoint_gradients", "fresh"))
 
 
 def read_rows(table) -> list[dict]:
@@ -60,7 +63,8 @@ def read_rows(table) -> list[dict]:
     return rows
 
 
-def row_from_file(path, variant: str, clamp: str, periods: float) -> dict:
+def row_from_file(path, variant: str, clamp: str, periods: float, integrator: str = "midpoint",
+                  gradients: str = "fresh") -> dict:
     """The table row of a finished (or failed) run file."""
     with h5py.File(path, "r") as f:
         case = json.loads(f.attrs["case_data"])
@@ -77,6 +81,7 @@ def row_from_file(path, variant: str, clamp: str, periods: float) -> dict:
     keep = max(1, int(round(T / (SAMPLES_PER_PERIOD * case["time"]["probe_interval"]))))
     last = t >= t[-1] - T
     row = {"variant": variant, "clamp": clamp, "resolution": case["geometry"]["resolution"], "periods": periods,
+           "integrator": integrator, "midpoint_gradients": gradients,
            "end": case["time"]["end"], "status": str(attrs["status"]), "device": str(attrs["device"]),
            "n_particles": int(attrs["n_particles"]), "n_steps": int(attrs["n_steps"]), "dt": float(attrs["dt"]),
            "wall_time_s": float(attrs["wall_time_s"]), "theory_period_s": T, "t_end_s": float(t[-1]),
@@ -90,17 +95,19 @@ def row_from_file(path, variant: str, clamp: str, periods: float) -> dict:
     return row
 
 
-def variant_overrides(variant: str, res: int, clamp: str) -> dict:
+def variant_overrides(variant: str, res: int, clamp: str, integrator: str = "midpoint", gradients: str = "fresh") -> dict:
     """The case overrides of a variant (time.end a placeholder, 1 s); a malformed label is a CaseError."""
     try:
-        return overrides(variant, res, 1.0, clamp)
+        return overrides(variant, res, 1.0, clamp, integrator=integrator, gradients=gradients)
     except ValueError as exc:
         raise CaseError(f"variant {variant!r}: expected scheme[+muscl][:gradient,momentum] ({exc})") from exc
 
 
-def run_file(runs: Path, variant: str, clamp: str, res: int, periods: float) -> Path:
+def run_file(runs: Path, variant: str, clamp: str, res: int, periods: float, integrator: str = "midpoint",
+             gradients: str = "fresh") -> Path:
     safe = variant.replace(":", "_").replace(",", "_").replace("+", "_")
-    return runs / f"{safe}_{clamp}_r{res}_p{periods:g}.h5"
+    stepper = ("" if integrator == "midpoint" else f"_{integrator}") + ("" if gradients == "fresh" else f"_{gradients}")
+    return runs / f"{safe}_{clamp}_r{res}_p{periods:g}{stepper}.h5"
 
 
 def _continuable(path: Path) -> str:
@@ -121,14 +128,14 @@ def _continuable(path: Path) -> str:
     return "resume" if ckpt else "new"
 
 
-def run_variant(variant, clamp, res, periods, period_s, device, runs, log):
+def run_variant(variant, clamp, res, periods, period_s, device, runs, log, integrator="midpoint", gradients="fresh"):
     """Run (or continue) one variant for ``periods`` periods of ``period_s`` [s]; returns (row, 0),
     or (None, signal number) when a signal stopped it (its checkpoint is kept)."""
-    o = variant_overrides(variant, res, clamp)
+    o = variant_overrides(variant, res, clamp, integrator, gradients)
     o["time.end"] = periods * period_s
     o["time.checkpoint_interval"] = period_s
     case = warpsph.load_case(BEAM, o)
-    path = run_file(runs, variant, clamp, res, periods)
+    path = run_file(runs, variant, clamp, res, periods, integrator, gradients)
     state = _continuable(path)
     result = None
     if state == "resume":
@@ -141,13 +148,17 @@ def run_variant(variant, clamp, res, periods, period_s, device, runs, log):
         result = warpsph.run(case, device=device, out=path, log=log)
     if result is not None and result.signal:
         return None, result.signal
-    row = row_from_file(path, variant, clamp, periods)
+    row = row_from_file(path, variant, clamp, periods, integrator, gradients)
     row["device_name"] = device_name(resolve_device(row["device"]))
     return row, 0
 
 
 def _label(r, multi_res: bool, multi_clamp: bool) -> str:
     lab = r["variant"]
+    stepper = [o for o, default in ((r.get("integrator", "midpoint"), "midpoint"),
+                                    (r.get("midpoint_gradients", "fresh"), "fresh")) if o != default]
+    if stepper:
+        lab += " [" + ", ".join(stepper) + "]"
     if multi_clamp:
         lab += f" ({r['clamp']} clamp)"
     if multi_res:
@@ -202,6 +213,8 @@ def main(argv=None) -> int:
     p.add_argument("--periods", type=float, default=20.0, help="run length in thin-plate periods")
     p.add_argument("--variants", nargs="+", default=["delta"], help="scheme[+muscl][:gradient,momentum] ...")
     p.add_argument("--clamp", default="particles", help="geometry.clamp: particles | ghosts")
+    p.add_argument("--integrator", choices=INTEGRATORS, default="midpoint", help="solver.integrator")
+    p.add_argument("--midpoint-gradients", choices=MIDPOINT_GRADIENTS, default="fresh", help="solver.midpoint_gradients")
     p.add_argument("--table", default="out/long_run.jsonl")
     p.add_argument("--runs", default="out/long_runs", help="folder for the runs' HDF5 files")
     p.add_argument("--chart", help="PNG drawn from the whole table (default: the table's path with .png)")
@@ -216,19 +229,22 @@ def main(argv=None) -> int:
         if not a.chart_only:
             period = None
             for v in a.variants:  # every variant is valid before the first one runs
-                period = BeamTheory.from_case(warpsph.load_case(BEAM, variant_overrides(v, a.resolution, a.clamp))).period
+                period = BeamTheory.from_case(warpsph.load_case(BEAM, variant_overrides(
+                    v, a.resolution, a.clamp, a.integrator, a.midpoint_gradients))).period
             resolve_device(a.device)
             table, runs = Path(a.table), Path(a.runs)
             table.parent.mkdir(parents=True, exist_ok=True)
             runs.mkdir(parents=True, exist_ok=True)
             done = {row_key(r) for r in rows}
             for v in a.variants:
-                if (v, a.clamp, a.resolution, a.periods) in done:
+                if (v, a.clamp, a.resolution, a.periods, a.integrator, a.midpoint_gradients) in done:
                     log(f"{v} ({a.clamp}, H/dx {a.resolution}, {a.periods:g} periods): in {table}, skipped")
                     continue
-                row, signum = run_variant(v, a.clamp, a.resolution, a.periods, period, a.device, runs, log)
+                stepper = (a.integrator, a.midpoint_gradients)
+                row, signum = run_variant(v, a.clamp, a.resolution, a.periods, period, a.device, runs, log, *stepper)
                 if row is None:
-                    log(f"{v}: interrupted, checkpoint kept in {run_file(runs, v, a.clamp, a.resolution, a.periods)}; "
+                    log(f"{v}: interrupted, checkpoint kept in "
+                        f"{run_file(runs, v, a.clamp, a.resolution, a.periods, *stepper)}; "
                         "run the same command again to continue")
                     return 128 + signum
                 with table.open("a") as f:

@@ -125,11 +125,11 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
     reading the renormalisation pass's, so that the fields' gradients may be those of an earlier
     state (`Solver`, ``midpoint_gradients = "step_start"``).
 
-    ``renormalises`` (`Solver`, ``midpoint_gradients = "previous_step"``): the pass is the step's only
-    pair loop. It sums M (eq. 20) beside the rates and applies L_i = M_i^-1 after the loop to the own
+    ``renormalises`` (`Solver.single_pass`, and ``midpoint_gradients = "previous_step"``): the pass is the
+    evaluation's only pair loop. It sums M (eq. 20) beside the rates and applies L_i = M_i^-1 after the loop to the own
     grad U (eq. 30) and eq. 45's face term, which are linear in the pair weight L_i grad W_ij; these
-    are the state's own. The neighbours' gradients the flux reads (the MUSCL slopes, delta's grad
-    rho) are those of ``f``'s record, written by the previous step's pass; the pass writes the
+    are the state's own. The gradients the flux reads (the MUSCL slopes, delta's grad rho, of both
+    sides) are those of ``f``'s record, written by the previous step's pass; the pass writes the
     state's own into ``out``'s record for the next step (the renormalisation pass's outputs that the
     record holds). The linear fit and the paper's momentum only: the quadratic fit's K and the
     consistent sums' L_j enter the pair terms."""

@@ -33,8 +33,8 @@ has its speed, stability and accuracy.
 ``midpoint_gradients = "previous_step"`` (extrapolated integrator, linear fit, paper momentum) makes the
 rates pass the step's only pair loop: it sums M beside the rates and applies L_i after the loop to the
 particle's own grad U (eq. 30) and eq. 45's face term, so these are the midpoint's own, while the
-neighbour-side gradients the flux reads (the MUSCL slopes, delta's grad rho) are those the previous
-step's pass wrote; it writes the midpoint's own for the next step (`interactions.rates_kernel`,
+gradients the flux reads (the MUSCL slopes and delta's grad rho, of the particle and its neighbours)
+are those the previous step's pass wrote; it writes the midpoint's own for the next step (`interactions.rates_kernel`,
 ``renormalises``; ``scratch`` and ``scratch_next`` by turns).
 
 The schemes whose flux reads no gradient at all (plain, riemann_p and riemann_sigma without MUSCL,
