@@ -25,7 +25,7 @@
 #   tools/gpu_session.sh item23min    under 3.5 minutes: the 1 M block only, now and bench_head/, fresh and step_start,
 #                                  and the one-material pass times of riemann_sigma+test1
 #   tools/gpu_session.sh item19short  about 5 minutes: item19 without the fast-math and register-cap rows
-#   tools/gpu_session.sh target    under 5 minutes: the issue-7 target rows alone, riemann_sigma+test1 on the 1 M block,
+#   tools/gpu_session.sh target    under 7 minutes: the issue-7 target rows alone, riemann_sigma+test1 on the 1 M block,
 #                                  fresh, step_start and the extrapolated integrator (fresh and previous_step, the last
 #                                  also with a register cap of 96), then on the
 #                                  H/dx = 20 beam (8 lanes), midpoint and extrapolated (fresh and previous_step); then the
@@ -87,7 +87,7 @@ item19)
   # each pass alone at 1 M, the one-material loops beside the general ones (item 23)
   timeout 80 python3 tools/pass_times.py --device cuda:0 --size 1000000 --reps 50 --both \
     --variants delta riemann_sigma+test1 riemann_p+pu --json "$OUT/pass_times.json" 2>&1 | tee "$OUT/pass_times.txt"
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 90 python3 -m pytest -q --tb=short \
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 150 python3 -m pytest -q --tb=short \
     -k "cuda and (cooperative or step_start or lanes or register_cap or graph or fused or muscl or ghost or views or material)" \
     tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_ghosts.py tests/test_records.py \
     2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt"
@@ -160,8 +160,9 @@ target)
   timeout 60 $B --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 --integrators midpoint extrapolated \
     --midpoint-gradients fresh previous_step --budget-s 45 --json "$OUT/bench_target_beam.json" 2>&1 \
     | tee "$OUT/bench_target_beam.txt"
-  WARPSPH_TEST_DEVICES=cuda:0 timeout 90 python3 -m pytest -q --tb=short -k "cuda and (extrapolated or second_order or previous_step)" \
-    tests/test_integrate.py tests/test_neighbours.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 \
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 150 python3 -m pytest -q --tb=short \
+    -k "cuda and (extrapolated or second_order or previous_step or renormalising)" tests/test_integrate.py \
+    tests/test_neighbours.py tests/test_midpoint_gradients.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 \
     | tee "$OUT/pytest_cuda_integrators.txt" ;;
 fastacc)
   for m in exact fast; do  # the accuracy rows with CUDA's approximate division and square root beside exact
