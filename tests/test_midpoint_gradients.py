@@ -237,3 +237,28 @@ def test_previous_step_is_refused_where_it_cannot_serve():
     for variant in (("delta", "none", "quadratic", "paper"), ("riemann_sigma", "test1", "linear", "consistent")):
         with pytest.raises(ValueError, match="linear fit and the paper's momentum"):
             Solver(model, get_scheme(*variant), integrator="extrapolated", midpoint_gradients="previous_step")
+
+
+@pytest.mark.parametrize("lanes", [4, 32])
+def test_renormalising_pass_with_lanes_gives_the_serial_pass(device, lanes, monkeypatch):
+    """Several threads per particle (the CUDA default on small models) reduce the renormalisation's sums
+    with the rates' (one packed vector, `interactions.partial_sums`): the same rates and the same written
+    record as one thread per particle, for a scheme that writes every gradient it reads
+    (riemann_sigma+test1) and one that reads none (riemann_sigma)."""
+    monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
+    model, state = _body(device)
+    for scheme in (("riemann_sigma", "test1"), ("riemann_sigma", "none")):
+        out = []
+        for n in (1, lanes):
+            solver = Solver(model, get_scheme(*scheme), lanes=n, integrator="extrapolated",
+                            midpoint_gradients="previous_step")
+            assert solver.lanes == n
+            _two_pass_rates(solver, state)
+            solver.evaluate(state, records=(solver.scratch, solver.scratch_next))
+            r = solver.rates
+            out.append([a.numpy()[: model.n_real].copy() for a in (r.drho, r.dv, r.dS, r.dp)]
+                       + [getattr(solver.scratch_next, name).numpy()[: model.n_real].copy()
+                          for name in solver.scheme.record.names])
+        assert len(out[0]) == 4 + len(get_scheme(*scheme).record.names)
+        for a, b in zip(out[1], out[0]):
+            assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max())
