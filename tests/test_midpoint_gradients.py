@@ -244,7 +244,8 @@ def test_renormalising_pass_with_lanes_gives_the_serial_pass(device, lanes, monk
     """Several threads per particle (the CUDA default on small models) reduce the renormalisation's sums
     with the rates' (one packed vector, `interactions.partial_sums`): the same rates and the same written
     record as one thread per particle, for a scheme that writes every gradient it reads
-    (riemann_sigma+test1) and one that reads none (riemann_sigma)."""
+    (riemann_sigma+test1) and one that reads none (riemann_sigma). It fails with the written grad sigma
+    taken from one lane's partial sum instead of the reduced one (tried)."""
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
     model, state = _body(device)
     for scheme in (("riemann_sigma", "test1"), ("riemann_sigma", "none")):
