@@ -263,3 +263,21 @@ def test_renormalising_pass_with_lanes_gives_the_serial_pass(device, lanes, monk
         assert len(out[0]) == 4 + len(get_scheme(*scheme).record.names)
         for a, b in zip(out[1], out[0]):
             assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max())
+
+
+@pytest.mark.parametrize("scheme", [("riemann_p", "pu"), ("riemann_sigma", "test1")], ids=["riemann_p+pu", "riemann_sigma+test1"])
+def test_previous_step_keeps_momentum(device, scheme):
+    """Both sides of a pair reconstruct with the lagged slopes from the same record, so the pair forces
+    stay antisymmetric: a free body's total momentum is kept over a run. It fails for both when the
+    particle's own slopes differ from what its neighbours read of it (the own record scaled by 1.1,
+    tried)."""
+    model, _ = _body(device, wall=False)
+    v0 = np.random.default_rng(6).normal(size=(model.n_real, 2))
+    solver = _previous_step_solver(model, scheme)
+    a, b = model.state(v=v0), model.state()
+    solver.set_dt(solver.stable_dt(a))
+    solver.advance(a, b, 40)
+    m = model.mass_host[:, None]
+    p0, p1 = (m * v0).sum(axis=0), (m * a.v.numpy()[: model.n_real].astype(np.float64)).sum(axis=0)
+    assert np.abs(a.v.numpy()[: model.n_real] - v0).max() > 0.1 * np.abs(v0).max()  # the body has moved on
+    assert np.linalg.norm(p1 - p0) < 1e-5 * (m * np.abs(v0)).sum()
