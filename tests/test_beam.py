@@ -99,6 +99,9 @@ def test_extrapolated_integrator_beam_follows_the_midpoint_one(tmp_path, device)
         with h5py.File(out) as f:
             runs[gradients if integrator == "extrapolated" else integrator] = (f["probes/tip_deflection"][()],
                                                                                f["probes/root_moment"][()])
+            # what the step costs, recorded: 4 pair loops (midpoint), 2 (extrapolated), 1 (previous_step)
+            assert int(f.attrs["build.pair_loops_per_step"]) == {"midpoint": 4, "fresh": 2, "previous_step": 1}[
+                gradients if integrator == "extrapolated" else integrator]
     (w0, m0), (w1, m1) = runs["midpoint"], runs["fresh"]
     assert len(w0) == len(w1) and not np.array_equal(w0, w1)
     assert np.abs(w1 - w0).max() < 5e-4 * np.abs(w0).max()

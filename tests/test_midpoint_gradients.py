@@ -281,3 +281,17 @@ def test_previous_step_keeps_momentum(device, scheme):
     p0, p1 = (m * v0).sum(axis=0), (m * a.v.numpy()[: model.n_real].astype(np.float64)).sum(axis=0)
     assert np.abs(a.v.numpy()[: model.n_real] - v0).max() > 0.1 * np.abs(v0).max()  # the body has moved on
     assert np.linalg.norm(p1 - p0) < 1e-5 * (m * np.abs(v0)).sum()
+
+
+def test_pair_loops_per_step():
+    """The step's pair-loop count (recorded in the run file): the renormalisation and the rates pass per
+    evaluation, one pass where the scheme reads no gradient or under previous_step."""
+    model, _ = _body("cpu", wall=False)
+    count = {(s, i, g): Solver(model, get_scheme(s, m), integrator=i, midpoint_gradients=g).pair_loops_per_step
+             for s, m in (("delta", "none"), ("riemann_sigma", "none"))
+             for i, g in (("midpoint", "fresh"), ("midpoint", "step_start"), ("extrapolated", "fresh"),
+                          ("extrapolated", "previous_step"))}
+    assert count == {("delta", "midpoint", "fresh"): 4, ("delta", "midpoint", "step_start"): 3,
+                     ("delta", "extrapolated", "fresh"): 2, ("delta", "extrapolated", "previous_step"): 1,
+                     ("riemann_sigma", "midpoint", "fresh"): 2, ("riemann_sigma", "midpoint", "step_start"): 2,
+                     ("riemann_sigma", "extrapolated", "fresh"): 1, ("riemann_sigma", "extrapolated", "previous_step"): 1}

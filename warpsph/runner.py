@@ -166,9 +166,13 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
     writer = Writer(out, case, sim.model, sim.scheme.label, str(dev), sim.info, sim.time_origin,
                     {"lanes": sim.solver.lanes, "fast_math": sim.solver.build.fast_math and dev.is_cuda,
                      "max_registers": sim.solver.build.max_registers or 0,
-                     "one_material": sim.solver.build.one_material})
+                     "one_material": sim.solver.build.one_material,
+                     "pair_loops_per_step": sim.solver.pair_loops_per_step})
     log(f"{case['case.name']}: {sim.scheme.label}, {sim.model.n_real} particles "
         f"({sim.model.ghost_capacity} ghost slots), h = {sim.model.h:.4g} m, dt(CFL) = {dt_cfl:.3e} s, device {dev}"
+        + f", {sim.solver.integrator} integrator"
+        + ("" if sim.solver.midpoint_gradients == "fresh" else f" with {sim.solver.midpoint_gradients} gradients")
+        + f", {sim.solver.pair_loops_per_step} pair loops a step"
         + (f", {sim.solver.lanes} threads per particle" if sim.solver.lanes > 1 else "")
         + (", fast math in the pair loops" if sim.solver.build.fast_math and dev.is_cuda else ""))
     sim.probes.sample(sim.a, t0)

@@ -233,6 +233,16 @@ class Solver:
         return single_pass(self.scheme)
 
     @property
+    def pair_loops_per_step(self) -> int:
+        """Pair-loop launches of a step (besides a list rebuild): 4 for the midpoint with fresh gradients,
+        3 with step_start, 2 with one pass an evaluation (`single_pass`) or for the extrapolated integrator,
+        1 for it with one pass (previous_step, or `single_pass`)."""
+        passes = 1 if self.single_pass or self.midpoint_gradients == "previous_step" else 2
+        if self.integrator == "extrapolated":
+            return passes
+        return 2 * passes - int(self.midpoint_gradients == "step_start" and not self.single_pass)
+
+    @property
     def lanes(self) -> int:
         """Threads per particle in the pair loops (`neighbours.launch_pairs`)."""
         return self.build.lanes
