@@ -172,7 +172,7 @@ def run(case: Case, device: str = "cpu", out=None, log=None, use_graph: bool | N
         f"({sim.model.ghost_capacity} ghost slots), h = {sim.model.h:.4g} m, dt(CFL) = {dt_cfl:.3e} s, device {dev}"
         + f", {sim.solver.integrator} integrator"
         + ("" if sim.solver.midpoint_gradients == "fresh" else f" with {sim.solver.midpoint_gradients} gradients")
-        + f", {sim.solver.pair_loops_per_step} pair loops a step"
+        + f", {sim.solver.pair_loops_per_step} pair loop{'s' if sim.solver.pair_loops_per_step > 1 else ''} a step"
         + (f", {sim.solver.lanes} threads per particle" if sim.solver.lanes > 1 else "")
         + (", fast math in the pair loops" if sim.solver.build.fast_math and dev.is_cuda else ""))
     sim.probes.sample(sim.a, t0)
