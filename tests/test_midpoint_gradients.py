@@ -143,7 +143,9 @@ def test_lagged_run_with_the_skin_list_equals_rebuilding_every_evaluation(device
 # ``midpoint_gradients = "previous_step"`` (extrapolated integrator): the rates pass renormalises, the step's
 # only pair loop (`interactions.rates_kernel`, ``renormalises``); every record the flux reads, and none
 PREVIOUS_STEP = [("delta", "none"), ("riemann_p", "none"), ("riemann_p", "pu"), ("riemann_sigma", "none"),
-                 ("riemann_sigma", "test1"), ("riemann_sigma", "test2")]
+                 ("riemann_sigma", "test1"), ("riemann_sigma", "test2"), ("delta", "none", "linear", "consistent"),
+                 ("riemann_p", "pu", "linear", "consistent"), ("riemann_sigma", "none", "linear", "consistent"),
+                 ("riemann_sigma", "test1", "linear", "consistent")]
 
 
 def _two_bodies(device, seed=5):
@@ -234,8 +236,8 @@ def test_previous_step_is_refused_where_it_cannot_serve():
     model, _ = _body("cpu")
     with pytest.raises(ValueError, match="needs integrator = 'extrapolated'"):
         Solver(model, get_scheme("delta"), midpoint_gradients="previous_step")
-    for variant in (("delta", "none", "quadratic", "paper"), ("riemann_sigma", "test1", "linear", "consistent")):
-        with pytest.raises(ValueError, match="linear fit and the paper's momentum"):
+    for variant in (("delta", "none", "quadratic", "paper"), ("riemann_sigma", "test1", "quadratic", "consistent")):
+        with pytest.raises(ValueError, match="takes the linear fit"):
             Solver(model, get_scheme(*variant), integrator="extrapolated", midpoint_gradients="previous_step")
 
 
@@ -265,7 +267,10 @@ def test_renormalising_pass_with_lanes_gives_the_serial_pass(device, lanes, monk
             assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max())
 
 
-@pytest.mark.parametrize("scheme", [("riemann_p", "pu"), ("riemann_sigma", "test1")], ids=["riemann_p+pu", "riemann_sigma+test1"])
+MOMENTUM = [("riemann_p", "pu"), ("riemann_sigma", "test1"), ("riemann_sigma", "test1", "linear", "consistent")]
+
+
+@pytest.mark.parametrize("scheme", MOMENTUM, ids=["+".join(s) for s in MOMENTUM])
 def test_previous_step_keeps_momentum(device, scheme):
     """Both sides of a pair reconstruct with the lagged slopes from the same record, so the pair forces
     stay antisymmetric: a free body's total momentum is kept over a run. It fails for both when the

@@ -219,7 +219,8 @@ def evaluation_bytes(scheme, listed: float, one_pass: bool = False) -> dict:
     uses_L = scheme.grad_v_from_faces or scheme.consistent
     query = SIZE["id"] * (1.0 + listed)
     if one_pass:
-        record = _bytes(*grads) + ("grad_v_slope" in scheme.record.names) * SIZE["grad_v"]
+        record = (_bytes(*grads) + ("grad_v_slope" in scheme.record.names) * SIZE["grad_v"]
+                  + ("L" in scheme.record.names) * SIZE["L"])  # the consistent sums' pair weights
         return {"rates": query + _bytes("record", "mass", "material", "kind") + 2 * record}
     renorm_r = _bytes("record", "mass")
     renorm_w = _bytes("L", "grad_v", *grads) + quad * SIZE["K"]
@@ -374,7 +375,7 @@ def parse_args(argv):
     p.add_argument("--midpoint-gradients", nargs="+", default=["fresh"], choices=MIDPOINT_GRADIENTS,
                    help="one row set each: fresh (renormalisation at every evaluation, default), step_start "
                    "(the midpoint reuses the step start's; midpoint integrator) or previous_step (one pair loop a "
-                   "step; extrapolated integrator, linear fit and paper momentum)")
+                   "step; extrapolated integrator and linear fit)")
     p.add_argument("--integrators", nargs="+", default=["midpoint"], choices=INTEGRATORS,
                    help="one row set each: midpoint (two evaluations a step, default) or extrapolated (one; "
                    "with midpoint gradients fresh or previous_step)")
@@ -408,9 +409,8 @@ def builds(args):
 
 def serves(label: str, build: dict) -> bool:
     """Whether the Solver options ``build`` (one of `builds`) take the variant ``label``: previous_step
-    does not take the quadratic fit or the consistent momentum (`solver.check_previous_step`)."""
-    scheme = variant_scheme(label)
-    return build["midpoint_gradients"] != "previous_step" or (scheme.gradient == "linear" and not scheme.consistent)
+    does not take the quadratic fit (`solver.check_previous_step`)."""
+    return build["midpoint_gradients"] != "previous_step" or variant_scheme(label).gradient == "linear"
 
 
 def run_points(args, dev, bw, emit, out_of_time):

@@ -131,7 +131,7 @@ def main(argv=None):
                 for cap in args.max_registers:
                     build = LoopBuild(lanes, args.fast_math, cap or None, args.one_material)
                     kernels = [("renorm", renormalise_kernel(scheme, build)), ("rates", rates_kernel(scheme, build, True))]
-                    if args.previous_step and scheme.gradient == "linear" and not scheme.consistent:
+                    if args.previous_step and scheme.gradient == "linear":
                         kernels.append(("rates1", rates_kernel(scheme, build, True, renormalises=True)))
                     for name, k in kernels:
                         a = kernel_attributes(k, build.block_dim, args.arch, Path(tmp), args.cuobjdump)

@@ -317,9 +317,9 @@ def _check_integrator(out: dict) -> list:
         if s["integrator"] != "extrapolated":
             return ["solver.midpoint_gradients = 'previous_step' needs solver.integrator = 'extrapolated' (it takes "
                     "the gradients of the previous step's one evaluation)"]
-        if s["gradient"] != "linear" or s["momentum"] != "paper":
-            return ["solver.midpoint_gradients = 'previous_step' takes solver.gradient = 'linear' and solver.momentum "
-                    "= 'paper' (the quadratic fit's K and the consistent sums' L_j enter the pair terms)"]
+        if s["gradient"] != "linear":
+            return ["solver.midpoint_gradients = 'previous_step' takes solver.gradient = 'linear' (the quadratic "
+                    "fit's K_i enters the pair weight)"]
     return []
 
 

@@ -107,11 +107,12 @@ def partial_sums(tensor: bool, divergence: bool, gradients: tuple = ()):
 
 
 def renormalised_sums(scheme) -> tuple:
-    """The sums a rates pass that renormalises (``rates_kernel(..., renormalises=True)``) takes for the
-    next step's record besides M: grad U apart from eq. 45's face term where the record holds the
-    velocity slopes of a scheme with that term, and the gradients the record holds."""
+    """The sums a rates pass that renormalises (``rates_kernel(..., renormalises=True)``) takes besides the
+    rates: M; grad U apart from eq. 45's face term, for a scheme with that term whose record holds the
+    velocity slopes or whose consistent continuity takes div U alone; and the gradients the record holds."""
     names = scheme.record.names
-    return (("M",) + (("gv",) if "grad_v_slope" in names and scheme.grad_v_from_faces else ())
+    apart = scheme.grad_v_from_faces and ("grad_v_slope" in names or scheme.consistent)
+    return (("M",) + (("gv",) if apart else ())
             + (("gr",) if "grad_rho" in names else ()) + (("gp",) if "grad_p" in names else ())
             + (("gs",) if "grad_sigma" in names else ()))
 
@@ -131,10 +132,11 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
     are the state's own. The gradients the flux reads (the MUSCL slopes, delta's grad rho, of both
     sides) are those of ``f``'s record, written by the previous step's pass; the pass writes the
     state's own into ``out``'s record for the next step (the renormalisation pass's outputs that the
-    record holds). The linear fit and the paper's momentum only: the quadratic fit's K and the
-    consistent sums' L_j enter the pair terms."""
-    if renormalises and (scheme.gradient != "linear" or scheme.consistent):
-        raise ValueError("a rates pass that renormalises takes the linear fit and the paper's momentum only")
+    record holds). Under the consistent momentum the pair weights of its sums are those of the record's L
+    (both sides: the pair forces stay antisymmetric), the strain rate and the continuity's div U the
+    state's own. The linear fit only: the quadratic fit's K_i and B, Q sums enter the pair weight."""
+    if renormalises and scheme.gradient != "linear":
+        raise ValueError("a rates pass that renormalises takes the linear fit only")
     _, F = smoothing_funcs(dim)
     advance = advance_func(scheme.stress_pressure)
     flux = scheme.flux(build.one_material)
@@ -253,6 +255,8 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         if wp.static(renormalises):
             Li = guarded_inverse(M, EIG_FLOOR)
             gv = face * Li  # sum_j a_ij (x) L_i grad W_ij V_j = (sum_j a_ij (x) grad W_ij V_j) L_i (L_i symmetric)
+            if wp.static("L" in writes):
+                out.L[i] = Li
             if wp.static("grad_v_slope" in writes):
                 if wp.static("gv" in gradients):
                     out.grad_v_slope[i] = gv_own * Li
@@ -267,7 +271,9 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         if wp.static(not own_sum):
             gv += f.grad_v[i]
         if wp.static(consistent):
-            if wp.static(not own_gradient):
+            if wp.static(renormalises and faces):
+                div = wp.trace(gv_own * Li)
+            elif wp.static(not own_sum):
                 div = wp.trace(f.grad_v[i])
             elif wp.static(not faces):
                 div = wp.trace(gv)

@@ -30,11 +30,11 @@ when due. Each ``advance`` call starts with one midpoint step (the history is th
 state the host wrote between calls, or a resumed run, starts afresh); docs/PERFORMANCE.md item 24
 has its speed, stability and accuracy.
 
-``midpoint_gradients = "previous_step"`` (extrapolated integrator, linear fit, paper momentum) makes the
+``midpoint_gradients = "previous_step"`` (extrapolated integrator, linear fit) makes the
 rates pass the step's only pair loop: it sums M beside the rates and applies L_i after the loop to the
 particle's own grad U (eq. 30) and eq. 45's face term, so these are the midpoint's own, while the
 gradients the flux reads (the MUSCL slopes and delta's grad rho, of the particle and its neighbours)
-are those the previous step's pass wrote; it writes the midpoint's own for the next step (`interactions.rates_kernel`,
+are those the previous step's pass wrote (and, under the consistent momentum, the L of its pair weights); it writes the midpoint's own for the next step (`interactions.rates_kernel`,
 ``renormalises``; ``scratch`` and ``scratch_next`` by turns).
 
 The schemes whose flux reads no gradient at all (plain, riemann_p and riemann_sigma without MUSCL,
@@ -110,9 +110,9 @@ def check_previous_step(scheme: Scheme, integrator: str):
     if integrator != "extrapolated":
         raise ValueError("midpoint_gradients = 'previous_step' takes the gradients of the previous step's one "
                          "evaluation: it needs integrator = 'extrapolated'")
-    if scheme.gradient != "linear" or scheme.consistent:
-        raise ValueError(f"midpoint_gradients = 'previous_step' takes the linear fit and the paper's momentum "
-                         f"(the quadratic fit's K and the consistent sums' L_j enter the pair terms); got {scheme.label}")
+    if scheme.gradient != "linear":
+        raise ValueError(f"midpoint_gradients = 'previous_step' takes the linear fit (the quadratic fit's K_i enters "
+                         f"the pair weight); got {scheme.label}")
 
 
 def single_pass(scheme: Scheme) -> bool:
@@ -153,7 +153,7 @@ def compile_pair_loops(plans, device, max_workers: int = 8, stored: bool = False
                 kernels.append(rates_kernel(scheme, build, False))
             if step_start:
                 kernels.append(rates_kernel(scheme, build, True, True))
-            if previous_step and scheme.gradient == "linear" and not scheme.consistent:
+            if previous_step and scheme.gradient == "linear":
                 kernels.append(rates_kernel(scheme, build, True, renormalises=True))
         for k in kernels:
             by_block.setdefault(block, {})[id(k.module)] = k.module
