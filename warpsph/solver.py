@@ -283,7 +283,8 @@ class Solver:
         of 0 rebuilds). ``extrapolated``: ``state`` is an extrapolated midpoint, whose extrapolation
         set the list's flag for ``state`` itself; a rebuild then serves this evaluation alone. ``records``:
         (read, write) `Scratch` pair of a rates pass that renormalises (``midpoint_gradients =
-        "previous_step"``): it reads the neighbours' gradients of read and writes ``state``'s into write."""
+        "previous_step"``): it reads the gradients of read and writes ``state``'s into write. A scheme that
+        reads no gradient (``single_pass``) always evaluates in that one pass."""
         m, nb = self.model, self.neighbours
         rebuilt = not self._conditional or (midpoint and nb.skin == 0)  # every evaluation rebuilds
         if rebuilt:
@@ -297,6 +298,8 @@ class Solver:
         single = self.single_pass
         lagged = midpoint and self.midpoint_gradients == "step_start" and not single
         self.ghosts.fill(state, self.scheme)
+        # the record the pass reads, and the one it writes (None: the renormalisation pass writes the read one
+        # first); a single pass reads and writes no gradient, so its record is scratch's either way
         if single or records is None:
             records = (self.scratch, self.scratch if single else None)
         read, write = records
