@@ -198,7 +198,8 @@ def test_renormalising_pass_equals_the_two_passes(device, scheme):
         r = solver.rates
         # the schemes that read no gradient evaluate in one pass always (Solver.single_pass)
         assert solver.single_pass == (not solver.scheme.record.names)
-        solver.evaluate(state, records=(solver.scratch, solver.scratch_next))
+        assert (solver.scratch_next is None) == solver.single_pass  # a single pass writes no record
+        solver.evaluate(state, records=None if solver.single_pass else (solver.scratch, solver.scratch_next))
         got = [a.numpy()[: model.n_real] for a in (r.drho, r.dv, r.dS, r.dp)]
         for name, a, b in zip(("drho", "dv", "dS", "dp"), got, ref):
             assert np.allclose(a, b, rtol=1e-4, atol=1e-5 * np.abs(b).max()), (name, wall)
@@ -257,7 +258,7 @@ def test_renormalising_pass_with_lanes_gives_the_serial_pass(device, lanes, monk
                             midpoint_gradients="previous_step")
             assert solver.lanes == n
             _two_pass_rates(solver, state)
-            solver.evaluate(state, records=(solver.scratch, solver.scratch_next))
+            solver.evaluate(state, records=None if solver.single_pass else (solver.scratch, solver.scratch_next))
             r = solver.rates
             out.append([a.numpy()[: model.n_real].copy() for a in (r.drho, r.dv, r.dS, r.dp)]
                        + [getattr(solver.scratch_next, name).numpy()[: model.n_real].copy()

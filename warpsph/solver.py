@@ -203,8 +203,8 @@ class Solver:
         nb.ghost_count = self.ghosts.count  # the grid bins the live ghost slots only
         self.scratch = Scratch(model.n_total, d, scheme.record, scheme.gradient == "quadratic")
         #: under "previous_step" the record the rates pass writes while it reads ``scratch``'s, by turns
-        self.scratch_next = (Scratch(model.n_total, d, scheme.record) if midpoint_gradients == "previous_step"
-                             else None)
+        self.scratch_next = (Scratch(model.n_total, d, scheme.record)
+                             if midpoint_gradients == "previous_step" and not single_pass(scheme) else None)
         self.rates = Rates(model.n_total, d)
         self.mid = State(model.n_total, d)
         #: the extrapolated integrator's second midpoint buffer (module docstring)
