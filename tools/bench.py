@@ -70,6 +70,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from warpsph.interactions import can_renormalise
 from warpsph.layout import morton_order
 from warpsph.model import FREE, Material, Model, State
 from warpsph.neighbours import LANE_OPTIONS, SKIN, LoopBuild
@@ -410,7 +411,7 @@ def builds(args):
 def serves(label: str, build: dict) -> bool:
     """Whether the Solver options ``build`` (one of `builds`) take the variant ``label``: previous_step
     does not take the quadratic fit (`solver.check_previous_step`)."""
-    return build["midpoint_gradients"] != "previous_step" or variant_scheme(label).gradient == "linear"
+    return build["midpoint_gradients"] != "previous_step" or can_renormalise(variant_scheme(label))
 
 
 def run_points(args, dev, bw, emit, out_of_time):

@@ -32,7 +32,7 @@ import warp as wp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchlib import variant_arg, variant_scheme  # noqa: E402
-from warpsph.interactions import rates_kernel  # noqa: E402
+from warpsph.interactions import can_renormalise, rates_kernel  # noqa: E402
 from warpsph.neighbours import LANE_OPTIONS, LoopBuild  # noqa: E402
 from warpsph.renormalisation import renormalise_kernel  # noqa: E402
 from warpsph.schemes import MUSCL_OPTIONS  # noqa: E402
@@ -131,7 +131,7 @@ def main(argv=None):
                 for cap in args.max_registers:
                     build = LoopBuild(lanes, args.fast_math, cap or None, args.one_material)
                     kernels = [("renorm", renormalise_kernel(scheme, build)), ("rates", rates_kernel(scheme, build, True))]
-                    if args.previous_step and scheme.gradient == "linear":
+                    if args.previous_step and can_renormalise(scheme):
                         kernels.append(("rates1", rates_kernel(scheme, build, True, renormalises=True)))
                     for name, k in kernels:
                         a = kernel_attributes(k, build.block_dim, args.arch, Path(tmp), args.cuobjdump)

@@ -106,6 +106,12 @@ def partial_sums(tensor: bool, divergence: bool, gradients: tuple = ()):
     return pack, unpack, size
 
 
+def can_renormalise(scheme) -> bool:
+    """Whether the rates pass can renormalise for ``scheme`` (``rates_kernel(..., renormalises=True)``): under
+    the linear fit only, since the quadratic fit's K_i and B, Q sums enter the pair weight."""
+    return scheme.gradient == "linear"
+
+
 def renormalised_sums(scheme) -> tuple:
     """The sums a rates pass that renormalises (``rates_kernel(..., renormalises=True)``) takes besides the
     rates: M; grad U apart from eq. 45's face term, for a scheme with that term whose record holds the
@@ -135,7 +141,7 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
     record holds). Under the consistent momentum the pair weights of its sums are those of the record's L
     (both sides: the pair forces stay antisymmetric), the strain rate and the continuity's div U the
     state's own. The linear fit only: the quadratic fit's K_i and B, Q sums enter the pair weight."""
-    if renormalises and scheme.gradient != "linear":
+    if renormalises and not can_renormalise(scheme):
         raise ValueError("a rates pass that renormalises takes the linear fit only")
     _, F = smoothing_funcs(dim)
     advance = advance_func(scheme.stress_pressure)

@@ -53,7 +53,7 @@ import warp as wp
 from .boundary import Ghosts
 from .fields import NEIGHBOUR_GRADIENTS, GradientRecord, PairParams, make_fields
 from .integrate import Advance, launch_advance, make_advance
-from .interactions import launch_rates, rates_kernel
+from .interactions import can_renormalise, launch_rates, rates_kernel
 from .layout import strided_view
 from .model import Model, State
 from .neighbours import SKIN, LoopBuild, Neighbours
@@ -110,14 +110,14 @@ def check_previous_step(scheme: Scheme, integrator: str):
     if integrator != "extrapolated":
         raise ValueError("midpoint_gradients = 'previous_step' takes the gradients of the previous step's one "
                          "evaluation: it needs integrator = 'extrapolated'")
-    if scheme.gradient != "linear":
+    if not can_renormalise(scheme):
         raise ValueError(f"midpoint_gradients = 'previous_step' takes the linear fit (the quadratic fit's K_i enters "
                          f"the pair weight); got {scheme.label}")
 
 
 def single_pass(scheme: Scheme) -> bool:
     """Whether `Solver` evaluates ``scheme`` in one pair loop (`Solver.single_pass`)."""
-    return not scheme.record.names and scheme.gradient == "linear" and not scheme.consistent
+    return not scheme.record.names and can_renormalise(scheme)  # the consistent momentum's record holds L
 
 
 def default_lanes(device, n_real: int) -> int:
@@ -153,7 +153,7 @@ def compile_pair_loops(plans, device, max_workers: int = 8, stored: bool = False
                 kernels.append(rates_kernel(scheme, build, False))
             if step_start:
                 kernels.append(rates_kernel(scheme, build, True, True))
-            if previous_step and scheme.gradient == "linear":
+            if previous_step and can_renormalise(scheme):
                 kernels.append(rates_kernel(scheme, build, True, renormalises=True))
         for k in kernels:
             by_block.setdefault(block, {})[id(k.module)] = k.module
