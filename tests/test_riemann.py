@@ -1,5 +1,7 @@
 """Per-pair Riemann solvers against the exact 1D linear-elastic interface state."""
 
+import functools
+
 import numpy as np
 import pytest
 import warp as wp
@@ -155,16 +157,22 @@ def _muscl_pairs(phi: wp.array(dtype=wp.vec2), s: wp.array(dtype=wp.vec2), out: 
     out[k] = muscl_pair(phi[k][0], s[k][0], phi[k][1], s[k][1])
 
 
-@wp.kernel
-def _muscl_pair_fields(v: wp.array(dtype=wp.mat22), gv: wp.array(dtype=wp.mat22), sig: wp.array(dtype=mat42),
-                       gs: wp.array(dtype=mat42), d: wp.array(dtype=wp.vec2), mask: wp.vec4,
-                       out_v: wp.array(dtype=wp.mat22), out_s: wp.array(dtype=mat42)):
-    k = wp.tid()
-    i = 2 * k
-    out_v[k] = muscl_pair_vec2(v[k][0], gv[i], v[k][1], gv[i + 1], d[k])
-    sL, sR = muscl_pair_vec4(wp.vec4(sig[k][0, 0], sig[k][1, 0], sig[k][2, 0], sig[k][3, 0]), gs[i],
-                             wp.vec4(sig[k][0, 1], sig[k][1, 1], sig[k][2, 1], sig[k][3, 1]), gs[i + 1], d[k], mask)
-    out_s[k] = mat42(sL[0], sR[0], sL[1], sR[1], sL[2], sR[2], sL[3], sR[3])
+@functools.cache
+def _muscl_pair_fields(mask: tuple):
+    pair_vec4 = muscl_pair_vec4(tuple(bool(m) for m in mask))
+
+    @wp.kernel
+    def fields(v: wp.array(dtype=wp.mat22), gv: wp.array(dtype=wp.mat22), sig: wp.array(dtype=mat42),
+               gs: wp.array(dtype=mat42), d: wp.array(dtype=wp.vec2), out_v: wp.array(dtype=wp.mat22),
+               out_s: wp.array(dtype=mat42)):
+        k = wp.tid()
+        i = 2 * k
+        out_v[k] = muscl_pair_vec2(v[k][0], gv[i], v[k][1], gv[i + 1], d[k])
+        sL, sR = pair_vec4(wp.vec4(sig[k][0, 0], sig[k][1, 0], sig[k][2, 0], sig[k][3, 0]), gs[i],
+                           wp.vec4(sig[k][0, 1], sig[k][1, 1], sig[k][2, 1], sig[k][3, 1]), gs[i + 1], d[k])
+        out_s[k] = mat42(sL[0], sR[0], sL[1], sR[1], sL[2], sR[2], sL[3], sR[3])
+
+    return fields
 
 
 def test_muscl_pair_is_eq_46_to_48(device):
@@ -186,10 +194,11 @@ def test_muscl_pair_is_eq_46_to_48(device):
     np.testing.assert_array_equal(got[:, 1], ref_R)
 
 
-@pytest.mark.parametrize("mask", [(1.0, 1.0, 1.0, 1.0), (1.0, 1.0, 0.0, 1.0)])
+@pytest.mark.parametrize("mask", [(1.0, 1.0, 1.0, 1.0), (1.0, 1.0, 0.0, 1.0), (1.0, 1.0, 1.0, 0.0)])
 def test_muscl_pair_fields_are_eq_46_to_48(device, mask):
     """The vector (velocity) and stress-vector forms, slopes from gradient matrices along d, against eq.
-    46-48 per component; a zero in the stress mask (test2's sigma_xy) keeps that component first order."""
+    46-48 per component; a zero in the stress mask (test2's sigma_xy, test1's sigma_zz) keeps that
+    component first order."""
     rng = np.random.default_rng(46)
     n = 500
     v = rng.normal(size=(n, 2, 2)).astype(np.float32)  # [pair, side, component]; sigma: [pair, component, side]
@@ -199,9 +208,9 @@ def test_muscl_pair_fields_are_eq_46_to_48(device, mask):
     d = rng.normal(size=(n, 2)).astype(np.float32)
     out_v = wp.zeros(n, dtype=wp.mat22, device=device)
     out_s = wp.zeros(n, dtype=mat42, device=device)
-    wp.launch(_muscl_pair_fields, n, inputs=[wp.array(v, dtype=wp.mat22, device=device),
+    wp.launch(_muscl_pair_fields(mask), n, inputs=[wp.array(v, dtype=wp.mat22, device=device),
               wp.array(gv, dtype=wp.mat22, device=device), wp.array(sig, dtype=mat42, device=device),
-              wp.array(gs, dtype=mat42, device=device), wp.array(d, dtype=wp.vec2, device=device), wp.vec4(*mask),
+              wp.array(gs, dtype=mat42, device=device), wp.array(d, dtype=wp.vec2, device=device),
               out_v, out_s], device=device)
     got_v = out_v.numpy().transpose(0, 2, 1)  # rows phi_L, phi_R -> [pair, component, side]
     for phi, grad, got, m in ((v.transpose(0, 2, 1), gv, got_v, np.ones(2)), (sig, gs, out_s.numpy(), np.array(mask))):

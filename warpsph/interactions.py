@@ -21,7 +21,6 @@ advances the particle with its rates (`integrate.advance_func`) instead of stori
 """
 
 import functools
-import math
 from typing import Any
 
 import warp as wp
@@ -29,32 +28,40 @@ import warp as wp
 from .fields import Fields, PairParams, mat23, mat42
 from .integrate import Advance, advance_func
 from .model import FREE
-from .neighbours import LoopBuild, flat, lane_sum, launch_pairs, pair_thread
+from .neighbours import LoopBuild, flat, flat_size, lane_sum, launch_pairs, pair_thread
 from .renormalisation import EIG_FLOOR, guarded_inverse, own_weight
 from .smoothing import smoothing_funcs
 from .stress import deviatoric_rate, sigma4, volumetric_rate
 
 
 @functools.cache
-def partial_sums(tensor: bool, divergence: bool, gradients: tuple = ()):
+def partial_sums(tensor: bool, divergence: bool, gradients: tuple = (), face_symmetric: bool = False,
+                 sigma_rows: tuple = (0, 1, 2, 3)):
     """``(pack, unpack, size)``: the rates pass's partial sums (D rho/Dt, DU/Dt and, where built, the
     gradient sum of U: eq. 45's face term and/or the pass's own grad U; the own div U; and, for a pass
     that renormalises, the ``gradients`` it sums for the next step, of "M", "gv", "gr", "gp", "gs":
     M, grad U, grad rho, grad p and grad sigma unrenormalised) as one float vector of ``size``
     entries, reduced over a particle's lanes in one `lane_sum`. Sums the build leaves out take no
-    room; unpack returns them as zeros."""
-    parts = [("drho", (1,), True), ("acc", (2,), True), ("face", (2, 2), tensor), ("div", (1,), divergence),
-             ("M", (2, 2), "M" in gradients), ("gv", (2, 2), "gv" in gradients), ("gr", (2,), "gr" in gradients),
-             ("gp", (2,), "gp" in gradients), ("gs", (4, 2), "gs" in gradients)]
+    room; unpack returns them as zeros. Symmetric sums take their upper triangle: M, and the face
+    term where ``face_symmetric`` (`rates_kernel`); grad sigma the rows ``sigma_rows`` (`Scheme.sigma_rows`)."""
+    parts = [("drho", None, 1, True), ("acc", flat((2,)), 2, True),
+             ("face", flat((2, 2), None, face_symmetric), 3 if face_symmetric else 4, tensor),
+             ("div", None, 1, divergence), ("M", flat((2, 2), None, True), 3, "M" in gradients),
+             ("gv", flat((2, 2)), 4, "gv" in gradients), ("gr", flat((2,)), 2, "gr" in gradients),
+             ("gp", flat((2,)), 2, "gp" in gradients),
+             ("gs", flat((4, 2), sigma_rows), flat_size((4, 2), sigma_rows), "gs" in gradients)]
     at, size = {}, 0
-    for name, shape, used in parts:
+    for name, _, entries, on in parts:
         at[name] = size
-        size += math.prod(shape) if used else 0
-    used = {name: on for name, _, on in parts}
+        size += entries if on else 0
+    used = {name: on for name, _, _, on in parts}
+    io = {name: put_get for name, put_get, _, _ in parts}
     V = wp.types.vector(length=size, dtype=float)
-    put2, get2 = flat((2,))
-    put22, get22 = flat((2, 2))
-    put42, get42 = flat((4, 2))
+    put2, get2 = io["acc"]
+    putF, getF = io["face"]
+    putM, getM = io["M"]
+    put22, get22 = io["gv"]
+    put42, get42 = io["gs"]
 
     @wp.func
     def pack(acc_rho: float, acc: wp.vec2, face: wp.mat22, div: float, M: wp.mat22, gv: wp.mat22, gr: wp.vec2,
@@ -63,11 +70,11 @@ def partial_sums(tensor: bool, divergence: bool, gradients: tuple = ()):
         s[0] = acc_rho
         s = wp.static(put2)(s, 1, acc)
         if wp.static(tensor):
-            s = wp.static(put22)(s, 3, face)
+            s = wp.static(putF)(s, 3, face)
         if wp.static(divergence):
             s[wp.static(at["div"])] = div
         if wp.static(used["M"]):
-            s = wp.static(put22)(s, wp.static(at["M"]), M)
+            s = wp.static(putM)(s, wp.static(at["M"]), M)
         if wp.static(used["gv"]):
             s = wp.static(put22)(s, wp.static(at["gv"]), gv)
         if wp.static(used["gr"]):
@@ -88,11 +95,11 @@ def partial_sums(tensor: bool, divergence: bool, gradients: tuple = ()):
         gp = wp.vec2()
         gs = mat42()
         if wp.static(tensor):
-            face = wp.static(get22)(s, 3)
+            face = wp.static(getF)(s, 3)
         if wp.static(divergence):
             div = s[wp.static(at["div"])]
         if wp.static(used["M"]):
-            M = wp.static(get22)(s, wp.static(at["M"]))
+            M = wp.static(getM)(s, wp.static(at["M"]))
         if wp.static(used["gv"]):
             gv = wp.static(get22)(s, wp.static(at["gv"]))
         if wp.static(used["gr"]):
@@ -155,10 +162,14 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
     weight = own_weight(scheme.gradient == "quadratic")
     gradients = renormalised_sums(scheme) if renormalises else ()
     writes = scheme.record.names if renormalises else ()
+    # a pass that renormalises and sums the own grad U apart takes eq. 45's face term alone in ``face``:
+    # 2 face_dv (x) grad W_ij V_j, symmetric (both along e_ij: the interface velocity is the 1D Riemann
+    # problem's), three sums; the own grad U is added after the loop
+    face_apart = "gv" in gradients
     lanes = build.lanes
     thread = pair_thread(build)
     total = lane_sum(build)
-    pack, unpack, size = partial_sums(tensor, divergence, gradients)
+    pack, unpack, size = partial_sums(tensor, divergence, gradients, face_apart, scheme.sigma_rows)
     G = scheme.record.dtype
 
     @wp.kernel(**build.kernel_options())
@@ -234,7 +245,7 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
                     du = wp.vec2()
                     if wp.static(faces):
                         du = 2.0 * fl.face_dv
-                    if wp.static(own_sum):
+                    if wp.static(own_sum and not face_apart):
                         du += other.v - own.v
                     face = wp.outer(du, gV)
                     if wp.static(divergence):
@@ -258,9 +269,11 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         if t[3] == 0:
             return
         gv = face
+        if wp.static(face_apart):
+            gv = face + gv_own
         if wp.static(renormalises):
             Li = guarded_inverse(M, EIG_FLOOR)
-            gv = face * Li  # sum_j a_ij (x) L_i grad W_ij V_j = (sum_j a_ij (x) grad W_ij V_j) L_i (L_i symmetric)
+            gv = gv * Li  # sum_j a_ij (x) L_i grad W_ij V_j = (sum_j a_ij (x) grad W_ij V_j) L_i (L_i symmetric)
             if wp.static("L" in writes):
                 out.L[i] = Li
             if wp.static("grad_v_slope" in writes):

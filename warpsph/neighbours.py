@@ -256,28 +256,35 @@ def lane_sum(build: LoopBuild):
 
 
 @functools.cache
-def flat(shape: tuple):
+def flat(shape: tuple, rows: tuple | None = None, symmetric: bool = False):
     """``(put, get)`` for a float vector (``shape`` = (n,)) or matrix (``shape`` = (rows, cols)):
     ``put(s, o, x) -> s`` writes x's entries (row-major) into the float vector ``s`` from offset
     ``o``; ``get(s, o) -> x`` reads them back. The pair loops pack their partial sums into one
     vector this way, so that the lanes of a particle reduce them in one `lane_sum` (each
     reduction of a tile is a round of block synchronisations; one per pass instead of one per
-    sum)."""
-    if len(shape) == 1:
-        n, cols = shape[0], 1
-        T = wp.types.vector(length=n, dtype=float)
-    else:
-        n, cols = shape[0] * shape[1], shape[1]
-        T = wp.types.matrix(shape=shape, dtype=float)
+    sum). ``rows`` (a matrix): only those rows are stored, the others read back as zeros;
+    ``symmetric`` (a square matrix): the upper triangle only, read back mirrored; `flat_size` counts
+    the entries stored."""
     vector = len(shape) == 1
+    if vector:
+        T = wp.types.vector(length=shape[0], dtype=float)
+        cells = [(k, 0) for k in range(shape[0])]
+    else:
+        T = wp.types.matrix(shape=shape, dtype=float)
+        kept = range(shape[0]) if rows is None else rows
+        cells = [(r, c) for r in kept for c in range(shape[1]) if not symmetric or c >= r]
+    rs, cs = [r for r, _ in cells], [c for _, c in cells]
+    mirrored = [(r, c) for r, c in cells if symmetric and c > r]
+    ms, mc = [r for r, _ in mirrored], [c for _, c in mirrored]
+    n = len(cells)
 
     @wp.func
     def put(s: Any, o: int, x: Any):
         for k in range(wp.static(n)):
             if wp.static(vector):
-                s[o + k] = x[k]
+                s[o + k] = x[wp.static(rs[k])]
             else:
-                s[o + k] = x[k // wp.static(cols), k % wp.static(cols)]
+                s[o + k] = x[wp.static(rs[k]), wp.static(cs[k])]
         return s
 
     @wp.func
@@ -285,12 +292,22 @@ def flat(shape: tuple):
         x = T()
         for k in range(wp.static(n)):
             if wp.static(vector):
-                x[k] = s[o + k]
+                x[wp.static(rs[k])] = s[o + k]
             else:
-                x[k // wp.static(cols), k % wp.static(cols)] = s[o + k]
+                x[wp.static(rs[k]), wp.static(cs[k])] = s[o + k]
+        for k in range(wp.static(len(mirrored))):
+            x[wp.static(mc[k]), wp.static(ms[k])] = x[wp.static(ms[k]), wp.static(mc[k])]
         return x
 
     return put, get
+
+
+def flat_size(shape: tuple, rows: tuple | None = None, symmetric: bool = False) -> int:
+    """Entries `flat` (``shape``, ``rows``, ``symmetric``) stores."""
+    if len(shape) == 1:
+        return shape[0]
+    kept = shape[0] if rows is None else len(rows)
+    return kept * shape[1] - (kept * (kept - 1) // 2 if symmetric else 0)
 
 
 def launch_pairs(kernel, n: int, inputs, build: LoopBuild, device):

@@ -53,13 +53,12 @@ one material; pairs of two materials keep the paper's sums.
 from __future__ import annotations
 
 import functools
-import math
 from typing import Any
 
 import warp as wp
 
 from .fields import Fields, mat23, mat42
-from .neighbours import LoopBuild, flat, lane_sum, launch_pairs, pair_thread
+from .neighbours import LoopBuild, flat, flat_size, lane_sum, launch_pairs, pair_thread
 from .smoothing import smoothing_funcs
 from .stress import sigma4
 
@@ -127,25 +126,26 @@ def guarded_inverse(M: wp.mat22, floor: float) -> wp.mat22:
 
 
 @functools.cache
-def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool):
+def partial_sums(need_rho: bool, need_p: bool, sigma_rows: tuple, quadratic: bool):
     """``(pack, unpack, zeros, size)``: the renormalisation pass's partial sums (M, grad U and the selected
     raw gradient sums; the quadratic fit's B, Q and second-order sums) as one float vector of
     ``size`` entries, reduced over a particle's lanes in one `lane_sum`. Sums the build leaves out
-    take no room; unpack returns them as zeros."""
-    parts = [("M", (2, 2), True), ("gv", (2, 2), True), ("gr", (2,), need_rho), ("gp", (2,), need_p),
-             ("gs", (4, 2), need_sigma), ("B", (2, 3), quadratic), ("Q", (3, 3), quadratic),
-             ("gv2", (2, 3), quadratic), ("gs2", (4, 3), quadratic and need_sigma)]
+    take no room; unpack returns them as zeros. M (symmetric: grad W is radial) takes its upper
+    triangle, the stress gradients the rows ``sigma_rows`` (`Scheme.sigma_rows`; none: no stress gradient)."""
+    need_sigma = bool(sigma_rows)
+    rows = sigma_rows or None
+    parts = [("M", flat((2, 2), None, True), 3, True), ("gv", flat((2, 2)), 4, True),
+             ("gr", flat((2,)), 2, need_rho), ("gp", flat((2,)), 2, need_p),
+             ("gs", flat((4, 2), rows), flat_size((4, 2), rows), need_sigma),
+             ("B", flat((2, 3)), 6, quadratic), ("Q", flat((3, 3), None, True), 6, quadratic),
+             ("gv2", flat((2, 3)), 6, quadratic), ("gs2", flat((4, 3), rows), flat_size((4, 3), rows), quadratic and need_sigma)]
     at, size = {}, 0
-    for name, shape, used in parts:
+    for name, _, entries, used in parts:
         at[name] = size
-        size += math.prod(shape) if used else 0
+        size += entries if used else 0
     V = wp.types.vector(length=size, dtype=float)
-    put2, get2 = flat((2,))
-    put22, get22 = flat((2, 2))
-    put42, get42 = flat((4, 2))
-    put23, get23 = flat((2, 3))
-    put33, get33 = flat((3, 3))
-    put43, get43 = flat((4, 3))
+    (putM, getM), (put22, get22), (put2, get2), _, (put42, get42), (put23, get23), (put33, get33), _, (put43, get43) = [
+        io for _, io, _, _ in parts]
 
     @wp.func
     def optional_zeros():
@@ -156,8 +156,8 @@ def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool
     def pack(M: wp.mat22, gv: wp.mat22, gr: wp.vec2, gp: wp.vec2, gs: mat42, B: mat23, Q: wp.mat33, gv2: mat23,
              gs2: mat43):
         s = V()
-        s = wp.static(put22)(s, 0, M)
-        s = wp.static(put22)(s, 4, gv)
+        s = wp.static(putM)(s, 0, M)
+        s = wp.static(put22)(s, wp.static(at["gv"]), gv)
         if wp.static(need_rho):
             s = wp.static(put2)(s, wp.static(at["gr"]), gr)
         if wp.static(need_p):
@@ -188,13 +188,13 @@ def partial_sums(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool
             gv2 = wp.static(get23)(s, wp.static(at["gv2"]))
             if wp.static(need_sigma):
                 gs2 = wp.static(get43)(s, wp.static(at["gs2"]))
-        return wp.static(get22)(s, 0), wp.static(get22)(s, 4), gr, gp, gs, B, Q, gv2, gs2
+        return wp.static(getM)(s, 0), wp.static(get22)(s, wp.static(at["gv"])), gr, gp, gs, B, Q, gv2, gs2
 
     return pack, unpack, optional_zeros, size
 
 
 @functools.cache
-def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: bool, build: LoopBuild = LoopBuild(),
+def gradient_kernel(need_rho: bool, need_p: bool, sigma_rows: tuple, quadratic: bool, build: LoopBuild = LoopBuild(),
                     dim: int = 2):
     """Kernel factory: L_i (and K_i), grad U (always) and the gradients selected at build time.
 
@@ -210,7 +210,8 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
     lanes = build.lanes
     thread = pair_thread(build)
     total = lane_sum(build)
-    pack, unpack, zeros, size = partial_sums(need_rho, need_p, need_sigma, quadratic)
+    pack, unpack, zeros, size = partial_sums(need_rho, need_p, sigma_rows, quadratic)
+    need_sigma = bool(sigma_rows)
 
     @wp.kernel(**build.kernel_options())
     def renormalise(count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32), f: Fields, h: float,
@@ -300,7 +301,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, need_sigma: bool, quadratic: b
 
 def renormalise_kernel(scheme, build: LoopBuild = LoopBuild()):
     """The renormalisation pass ``scheme`` needs."""
-    return gradient_kernel(scheme.need_grad_rho, scheme.need_grad_p, scheme.need_grad_sigma,
+    return gradient_kernel(scheme.need_grad_rho, scheme.need_grad_p, scheme.sigma_rows,
                            scheme.gradient == "quadratic", build)
 
 

@@ -30,6 +30,8 @@ shear traction is the mean, i.e. zero for fluids.
 
 from __future__ import annotations
 
+import functools
+
 import warp as wp
 
 
@@ -142,17 +144,25 @@ def muscl_pair_vec2(phi_i: wp.vec2, grad_i: wp.mat22, phi_j: wp.vec2, grad_j: wp
     return wp.mat22(c0[0], c1[0], c0[1], c1[1])
 
 
-@wp.func
-def muscl_pair_vec4(phi_i: wp.vec4, grad_i: wp.types.matrix(shape=(4, 2), dtype=float), phi_j: wp.vec4,
-                    grad_j: wp.types.matrix(shape=(4, 2), dtype=float), d: wp.vec2, mask: wp.vec4):
-    """`muscl_pair` per component of (sigma_xx, sigma_yy, sigma_xy, sigma_zz); mask 0 keeps the
-    component first order (phi_i, phi_j). Returns (phi_L, phi_R)."""
-    s_i = grad_i * d
-    s_j = grad_j * d
-    left = phi_i
-    right = phi_j
-    for k in range(4):
-        c = muscl_pair(phi_i[k], mask[k] * s_i[k], phi_j[k], mask[k] * s_j[k])
-        left[k] = c[0]
-        right[k] = c[1]
-    return left, right
+@functools.cache
+def muscl_pair_vec4(mask: tuple):
+    """wp.func ``(phi_i, grad_i, phi_j, grad_j, d) -> (phi_L, phi_R)``: `muscl_pair` per component of
+    (sigma_xx, sigma_yy, sigma_xy, sigma_zz) where ``mask`` (four bools, fixed when the kernel is built)
+    is on; a component off keeps first order (phi_i, phi_j) and its gradient rows are not read."""
+    on = [k for k in range(4) if mask[k]]
+
+    @wp.func
+    def pair(phi_i: wp.vec4, grad_i: wp.types.matrix(shape=(4, 2), dtype=float), phi_j: wp.vec4,
+             grad_j: wp.types.matrix(shape=(4, 2), dtype=float), d: wp.vec2):
+        s_i = grad_i * d  # the rows off are dead code
+        s_j = grad_j * d
+        left = phi_i
+        right = phi_j
+        for k in range(wp.static(len(on))):
+            c = muscl_pair(phi_i[wp.static(on[k])], s_i[wp.static(on[k])], phi_j[wp.static(on[k])],
+                           s_j[wp.static(on[k])])
+            left[wp.static(on[k])] = c[0]
+            right[wp.static(on[k])] = c[1]
+        return left, right
+
+    return pair

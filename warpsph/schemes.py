@@ -92,6 +92,16 @@ class Scheme:
         return particle_reader(self.record, one_material)
 
     @property
+    def sigma_rows(self) -> tuple:
+        """The rows of grad sigma (xx, yy, xy, zz) the passes sum and the record holds, () where the flux reads
+        none: test1 reconstructs sigma_xx, yy and xy (its zz row stays zero); test2 reconstructs xx, yy and zz
+        but keeps all four, since a ghost of an inclined symmetry wall mixes the xy row into xx and yy
+        (`boundary.mirror_gradients`)."""
+        if not self.need_grad_sigma:
+            return ()
+        return (0, 1, 2) if self.muscl == "test1" else (0, 1, 2, 3)
+
+    @property
     def consistent(self) -> bool:
         return self.momentum == "consistent"
 
@@ -210,8 +220,9 @@ def _riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool, one_mater
 
     test1 = muscl == "test1"
     test2 = muscl == "test2"
-    diag = wp.vec4(1.0, 1.0, 0.0, 1.0)
-    every = wp.vec4(1.0, 1.0, 1.0, 1.0)
+    # the stress components reconstructed: test2 sigma_xx, yy and zz (xy first order); test1 xx, yy and xy
+    # (sigma_zz enters no interface state of test1: `Scheme.sigma_rows`)
+    muscl_sigma = muscl_pair_vec4((True, True, False, True) if test2 else (True, True, True, False))
 
     @wp.func
     def flux(a: Particle, b: Particle, x_ji: wp.vec2, r: float, inv_r: float, gW: wp.vec2, Vj: float,
@@ -234,9 +245,9 @@ def _riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool, one_mater
             rr = muscl_pair(a.rho, wp.dot(a.grad_rho, d), b.rho, wp.dot(b.grad_rho, d))
             rhoL = rr[0]
             rhoR = rr[1]
-            sL, sR = muscl_pair_vec4(sL, a.grad_sigma, sR, b.grad_sigma, d, wp.static(every))
+            sL, sR = wp.static(muscl_sigma)(sL, a.grad_sigma, sR, b.grad_sigma, d)
         if wp.static(test2):
-            sL, sR = muscl_pair_vec4(sL, a.grad_sigma, sR, b.grad_sigma, d, wp.static(diag))
+            sL, sR = wp.static(muscl_sigma)(sL, a.grad_sigma, sR, b.grad_sigma, d)
             rhoL = eos_density((sL[0] + sL[1] + sL[3]) * (-1.0 / 3.0), mi)  # a product: x / 3 is a division
             rhoR = eos_density((sR[0] + sR[1] + sR[3]) * (-1.0 / 3.0), mj)
         sigL = wp.mat22(sL[0], sL[2], sL[2], sL[1])
