@@ -55,3 +55,29 @@ def test_quadratic_fit_is_exact_for_quadratic_fields_up_to_the_free_surface(devi
     scale = np.abs(exact).max()
     assert err["quadratic"].max() < 2e-3 * scale  # every particle, corners included
     assert err["linear"][edge].max() > 0.05 * scale  # the error the quadratic fit removes
+
+
+@pytest.mark.parametrize("muscl", ["test1", "test2"])
+def test_stress_gradients_of_linear_fields_are_exact_in_the_rows_the_scheme_reads(device, muscl):
+    """grad sigma of a linear stress field, exact in the interior in the rows the MUSCL variant reconstructs
+    (test1 sigma_xx, yy and xy; test2 xx, yy and zz); the rows left out of `Scheme.sigma_rows` are not summed."""
+    dx = 0.01
+    x = lattice(16, 12, dx)
+    model = block_model(x, dx, device)
+    state = model.state(rho=STEEL.density + x @ g_rho)
+    gS = np.array([[[2e8, -1e8], [0.5e8, 3e8]], [[0.5e8, 3e8], [-1.5e8, 0.7e8]]])  # dS_ab/dx_c [Pa/m], S symmetric
+    S = np.zeros((model.n_total, 2, 2), np.float32)
+    S[: len(x)] = np.einsum("abc,nc->nab", gS, x)
+    state.S.assign(S)
+    scheme = get_scheme("riemann_sigma", muscl)
+    solver = Solver(model, scheme)
+    solver.evaluate(state)
+    p = state.p.numpy()[: len(x)]
+    gp = np.linalg.lstsq(np.c_[x, np.ones(len(x))], p, rcond=None)[0][:2]  # p is linear in rho, so in x
+    exact = np.stack([gS[0, 0] - gp, gS[1, 1] - gp, gS[0, 1], -(gS[0, 0] + gS[1, 1]) - gp])  # rows xx, yy, xy, zz
+    grad_sigma = solver.scratch.grad_sigma.numpy()[: len(x)]
+    inner = np.all((x > 3 * dx) & (x < np.array([13, 9]) * dx), axis=1)
+    read = [0, 1, 2] if muscl == "test1" else [0, 1, 3]  # the components the variant reconstructs (SPEC)
+    scale = np.abs(exact).max()
+    assert np.abs(grad_sigma[inner][:, read] - exact[read]).max() < 2e-3 * scale
+    assert np.all(grad_sigma[:, [r for r in range(4) if r not in scheme.sigma_rows]] == 0.0)
