@@ -30,12 +30,14 @@
 #                                  also with a register cap of 96), then on the
 #                                  H/dx = 20 beam (8 lanes), midpoint and extrapolated (fresh and previous_step); then the
 #                                  integrators' CUDA tests (for a lease with little time)
+#   tools/gpu_session.sh targetmin under 3.5 minutes: target's core rows alone (1 M block and H/dx = 20 beam, midpoint with
+#                                  fresh gradients and extrapolated with previous_step) and the one-pass CUDA tests
 #   tools/gpu_session.sh fastacc   under 9 minutes: beam accuracy rows (ghost clamp, H/dx $RES, default 20) with exact
 #                                  and fast math (solver.fast_math), delta, riemann_sigma+test1 and riemann_p+pu
 #   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
 #                                  (default 40; resumable table)
 set -u
-PHASES="scarce first open item19 lanes ncu order tests bench item23min item19short target fastacc accuracy"
+PHASES="scarce first open item19 lanes ncu order tests bench item23min item19short target targetmin fastacc accuracy"
 if [[ " $PHASES " != *" ${1:-tests} "* ]]; then  # before nvidia-smi: a typo must not cost a GPU call
   echo "gpu_session.sh: unknown phase '${1:-}'; one of: $PHASES" >&2
   exit 2
@@ -151,6 +153,15 @@ item19short)
     -k "cuda and (cooperative or step_start or graph or fused or muscl or fluid or views or material)" \
     tests/test_neighbours.py tests/test_midpoint_gradients.py tests/test_riemann.py tests/test_records.py 2>&1 \
     | grep -E "^E |passed|failed|rror|^FAILED" | head -30 | tee "$OUT/pytest_cuda.txt" ;;
+targetmin)
+  timeout 80 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients fresh previous_step \
+    --integrators midpoint extrapolated --budget-s 60 --json "$OUT/bench_targetmin.json" 2>&1 | tee "$OUT/bench_targetmin.txt"
+  timeout 45 $B --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 --integrators midpoint extrapolated \
+    --midpoint-gradients fresh previous_step --budget-s 30 --json "$OUT/bench_targetmin_beam.json" 2>&1 \
+    | tee "$OUT/bench_targetmin_beam.txt"
+  WARPSPH_TEST_DEVICES=cuda:0 timeout 70 python3 -m pytest -q --tb=short -k "cuda and renormalising" \
+    tests/test_midpoint_gradients.py 2>&1 | grep -E "^E |passed|failed|rror|^FAILED" | head -30 \
+    | tee "$OUT/pytest_cuda_targetmin.txt" ;;
 target)
   timeout 150 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients fresh step_start previous_step \
     --integrators midpoint extrapolated --budget-s 120 --json "$OUT/bench_target.json" 2>&1 | tee "$OUT/bench_target.txt"
