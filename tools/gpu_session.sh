@@ -30,8 +30,9 @@
 #                                  also with a register cap of 96), then on the
 #                                  H/dx = 20 beam (8 lanes), midpoint and extrapolated (fresh and previous_step); then the
 #                                  integrators' CUDA tests (for a lease with little time)
-#   tools/gpu_session.sh targetmin under 3.5 minutes: target's core rows alone (1 M block and H/dx = 20 beam, midpoint with
-#                                  fresh gradients and extrapolated with previous_step) and the one-pass CUDA tests
+#   tools/gpu_session.sh targetmin under 4 minutes: target's core rows alone (1 M block and H/dx = 20 beam, midpoint with
+#                                  fresh gradients and extrapolated with previous_step; at 1 M the last also with a
+#                                  register cap of 96) and the one-pass CUDA tests
 #   tools/gpu_session.sh fastacc   under 9 minutes: beam accuracy rows (ghost clamp, H/dx $RES, default 20) with exact
 #                                  and fast math (solver.fast_math), delta, riemann_sigma+test1 and riemann_p+pu
 #   tools/gpu_session.sh accuracy  beam accuracy rows with the ghost clamp, [quadratic, consistent], H/dx $RES
@@ -156,6 +157,9 @@ item19short)
 targetmin)
   timeout 80 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients fresh previous_step \
     --integrators midpoint extrapolated --budget-s 60 --json "$OUT/bench_targetmin.json" 2>&1 | tee "$OUT/bench_targetmin.txt"
+  timeout 35 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients previous_step \
+    --integrators extrapolated --max-registers 96 --budget-s 20 --json "$OUT/bench_targetmin_r96.json" 2>&1 \
+    | tee "$OUT/bench_targetmin_r96.txt"  # the one pass at 20 warps for 16 B of spill (PERFORMANCE item 26)
   timeout 45 $B --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 --integrators midpoint extrapolated \
     --midpoint-gradients fresh previous_step --budget-s 30 --json "$OUT/bench_targetmin_beam.json" 2>&1 \
     | tee "$OUT/bench_targetmin_beam.txt"
@@ -167,7 +171,7 @@ target)
     --integrators midpoint extrapolated --budget-s 120 --json "$OUT/bench_target.json" 2>&1 | tee "$OUT/bench_target.txt"
   timeout 40 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients previous_step \
     --integrators extrapolated --max-registers 96 --budget-s 25 --json "$OUT/bench_target_r96.json" 2>&1 \
-    | tee "$OUT/bench_target_r96.txt"  # the one pass at 20 warps per multiprocessor (40 B spilled) instead of 16
+    | tee "$OUT/bench_target_r96.txt"  # the one pass at 20 warps per multiprocessor (16 B spilled) instead of 16
   timeout 60 $B --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 --integrators midpoint extrapolated \
     --midpoint-gradients fresh previous_step --budget-s 45 --json "$OUT/bench_target_beam.json" 2>&1 \
     | tee "$OUT/bench_target_beam.txt"
