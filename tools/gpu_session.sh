@@ -48,6 +48,12 @@ mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 B="python3 tools/bench.py --device cuda:0 --target-s 0.3"
+one_pass_r96() {  # TIMEOUT BUDGET PHASE: the 1 M one pass of riemann_sigma+test1 capped at 96 registers, 20 warps per
+  # multiprocessor instead of 16 for 16 B of spill (PERFORMANCE item 26)
+  timeout "$1" $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients previous_step \
+    --integrators extrapolated --max-registers 96 --budget-s "$2" --json "$OUT/bench_$3_r96.json" 2>&1 \
+    | tee "$OUT/bench_$3_r96.txt"
+}
 case "${1:-tests}" in
 scarce)
   timeout 70 python3 tools/precompile_tests.py cuda:0 2>&1 | tail -2 | tee "$OUT/precompile.txt"
@@ -157,9 +163,7 @@ item19short)
 targetmin)
   timeout 80 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients fresh previous_step \
     --integrators midpoint extrapolated --budget-s 60 --json "$OUT/bench_targetmin.json" 2>&1 | tee "$OUT/bench_targetmin.txt"
-  timeout 35 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients previous_step \
-    --integrators extrapolated --max-registers 96 --budget-s 20 --json "$OUT/bench_targetmin_r96.json" 2>&1 \
-    | tee "$OUT/bench_targetmin_r96.txt"  # the one pass at 20 warps for 16 B of spill (PERFORMANCE item 26)
+  one_pass_r96 35 20 targetmin
   timeout 45 $B --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 --integrators midpoint extrapolated \
     --midpoint-gradients fresh previous_step --budget-s 30 --json "$OUT/bench_targetmin_beam.json" 2>&1 \
     | tee "$OUT/bench_targetmin_beam.txt"
@@ -169,9 +173,7 @@ targetmin)
 target)
   timeout 150 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients fresh step_start previous_step \
     --integrators midpoint extrapolated --budget-s 120 --json "$OUT/bench_target.json" 2>&1 | tee "$OUT/bench_target.txt"
-  timeout 40 $B --beam --sizes 1000000 --schemes riemann_sigma+test1 --midpoint-gradients previous_step \
-    --integrators extrapolated --max-registers 96 --budget-s 25 --json "$OUT/bench_target_r96.json" 2>&1 \
-    | tee "$OUT/bench_target_r96.txt"  # the one pass at 20 warps per multiprocessor (16 B spilled) instead of 16
+  one_pass_r96 40 25 target
   timeout 60 $B --beam 20 --sizes --schemes riemann_sigma+test1 --lanes 8 --integrators midpoint extrapolated \
     --midpoint-gradients fresh previous_step --budget-s 45 --json "$OUT/bench_target_beam.json" 2>&1 \
     | tee "$OUT/bench_target_beam.txt"
