@@ -22,6 +22,7 @@ import sys
 
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 3
+EXIT_UNHEALTHY = 4
 
 
 def _parser():
@@ -154,7 +155,7 @@ def _stability(args) -> int:
                   f"  {f.detail}")
         print("healthy" if a.healthy else f"failed ({', '.join(a.failed_detectors)}), first at "
               f"t = {a.failure_time * 1e3:.4g} ms" if a.failure_time is not None else "failed")
-    return 0 if a.healthy else 4
+    return 0 if a.healthy else EXIT_UNHEALTHY
 
 
 def _files_exist(files):
