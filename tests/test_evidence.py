@@ -68,6 +68,48 @@ def test_clumping_flags_two_particles_on_top_of_each_other():
     assert found.failed and found.value == pytest.approx(0.05, rel=1e-3) and found.time == 1e-3
 
 
+def test_clumping_counts_the_close_pairs_in_tension_along_the_pair():
+    x = beam_lattice()
+    bad = x.copy()
+    bad[7] = bad[8] + [0.2 * DX, 0.2 * DX]  # one close pair along the diagonal
+    n = np.array([1.0, 1.0]) / np.sqrt(2.0)
+    sigma = np.zeros((len(x), 3, 3))
+    def count(s2):
+        sigma[:, :2, :2] = s2
+        return st.clumping(bad, DX, stress=sigma).detail
+    assert count(np.diag([1e6, 1e6])).endswith("2 particles closer than 0.5 dx, 2 of them in tension along the pair"
+                                               " (of all nearest pairs 100 %)")
+    assert count(np.diag([-1e6, -1e6])).endswith(", 0 of them in tension along the pair (of all nearest pairs 0 %)")
+    # tension across the pair, compression along it: n . sigma . n = -1e6 < 0
+    shear = 1e6 * (np.eye(2) - 2.0 * np.outer(n, n))
+    assert ", 0 of them in tension along the pair" in count(shear)
+    assert ", 2 of them in tension along the pair" in count(-shear)
+    # only the pair's own stresses count, their mean: one particle at +3, the other at -1
+    sigma[:] = 0.0
+    sigma[7, :2, :2], sigma[8, :2, :2] = np.diag([3e6, 3e6]), np.diag([-1e6, -1e6])
+    assert ", 2 of them in tension along the pair" in st.clumping(bad, DX, stress=sigma).detail
+    sigma[7, :2, :2] = np.diag([0.5e6, 0.5e6])
+    assert ", 0 of them in tension along the pair" in st.clumping(bad, DX, stress=sigma).detail
+    # the share of all nearest pairs, against a brute-force count: tension in x, compression in y, so a
+    # pair is in tension where it lies closer to x than to y
+    sigma[:, :2, :2] = np.diag([1e6, -2e6])
+    d = np.linalg.norm(bad[:, None] - bad[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    e = bad[d.argmin(axis=1)] - bad
+    share = 100.0 * np.mean(e[:, 0] ** 2 * 1e6 - e[:, 1] ** 2 * 2e6 > 0)
+    assert 0 < share < 100
+    assert st.clumping(bad, DX, stress=sigma).detail.endswith(f"(of all nearest pairs {share:.0f} %)")
+
+
+def test_nearest_neighbours_equal_brute_force():
+    rng = np.random.default_rng(3)
+    x = rng.random((300, 2))
+    dist, index = st.nearest_neighbours(x, chunk=64)
+    d = np.linalg.norm(x[:, None] - x[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    assert np.array_equal(index, d.argmin(axis=1)) and np.allclose(dist, d.min(axis=1))
+
+
 def test_non_finite_gives_first_bad_time():
     t = np.linspace(0, 1e-3, 11)
     v = np.ones((11, 3))

@@ -9,7 +9,8 @@ same functions serve a run's HDF5 file (:func:`assess_file`) and a live ``State`
   the start (an impulsively started elastic body can only lose kinetic energy to strain
   energy and dissipation, so sustained growth beyond the initial level is energy creation);
 * ``clumping``: minimum pair distance over the initial spacing dx (tensile-instability
-  clumping and fracture pull pairs together, < 0.5 dx);
+  clumping and fracture pull pairs together, < 0.5 dx); with the stress, how many of the close
+  pairs are in tension along the pair, beside the share of all nearest pairs that are;
 * ``edge_noise``: RMS, over free-edge particles, of sigma_xx minus its kernel-weighted local
   linear fit (the smooth part), over the largest |sigma_xx|; a linear fit rather than a plain
   kernel average so that a smooth bending stress (linear across the beam) gives zero;
@@ -101,17 +102,24 @@ def energy_growth(times, energy, reference_time: float = 0.0, factor: float = Th
                    f"max kinetic energy after t = {max(reference_time, t[0]):.3g} s over its maximum until then")
 
 
-def nearest_distances(x, chunk: int = 1024) -> np.ndarray:
-    """Distance [m] from each of the points ``x`` (n, 2) to its nearest other point; brute
-    force in chunks of rows (O(n^2) work, O(chunk n) memory)."""
+def nearest_neighbours(x, chunk: int = 1024) -> tuple[np.ndarray, np.ndarray]:
+    """Distance [m] from each of the points ``x`` (n, 2) to its nearest other point, and that
+    point's index; brute force in chunks of rows (O(n^2) work, O(chunk n) memory)."""
     x = np.asarray(x, float)
-    out = np.full(len(x), np.inf)
+    dist, index = np.full(len(x), np.inf), np.full(len(x), -1)
     for a in range(0, len(x), chunk):
         d2 = ((x[a:a + chunk, None, :] - x[None, :, :]) ** 2).sum(axis=2)
         rows = np.arange(a, min(a + chunk, len(x)))
         d2[rows - a, rows] = np.inf
-        out[rows] = np.sqrt(d2.min(axis=1, initial=np.inf))
-    return out
+        if len(x) > 1:
+            index[rows] = d2.argmin(axis=1)
+            dist[rows] = np.sqrt(d2[rows - a, index[rows]])
+    return dist, index
+
+
+def nearest_distances(x, chunk: int = 1024) -> np.ndarray:
+    """Distance [m] from each of the points ``x`` (n, 2) to its nearest other point."""
+    return nearest_neighbours(x, chunk)[0]
 
 
 def min_pair_distance(x) -> float:
@@ -119,15 +127,34 @@ def min_pair_distance(x) -> float:
     return float(nearest_distances(x).min(initial=np.inf))
 
 
-def clumping(x, dx: float, threshold: float = Thresholds.clump_ratio, time=None) -> Finding:
+def clumping(x, dx: float, threshold: float = Thresholds.clump_ratio, time=None, stress=None) -> Finding:
     """Minimum pair distance over the initial spacing ``dx`` [m]; the detail counts the
-    particles whose nearest neighbour is closer than ``threshold`` dx."""
+    particles whose nearest neighbour is closer than ``threshold`` dx.
+
+    With ``stress`` (the Cauchy stress, (n, 2, 2) or (n, 3, 3) [Pa], tension positive) the detail
+    also says how many of those close pairs are in tension along the pair: n . sigma . n > 0, with
+    n the unit vector from the particle to its nearest neighbour and sigma the mean of the two
+    particles' stresses, and, for comparison, the share of all nearest-neighbour pairs in tension
+    along the pair. The tensile instability pulls particles together where the stress is tensile:
+    if it is what clumps them, the close pairs are in tension more often than the others.
+    """
     x = np.asarray(x, float)
-    near = nearest_distances(x[np.all(np.isfinite(x), axis=1)]) / dx
+    finite = np.all(np.isfinite(x), axis=1)
+    dist, j = nearest_neighbours(x[finite])
+    near = dist / dx
     ratio = float(near.min(initial=np.inf))
     failed = ratio < threshold
-    return Finding("clumping", ratio, threshold, failed, time if failed else None,
-                   f"min pair distance / dx; {int((near < threshold).sum())} particles closer than {threshold:g} dx")
+    close = np.nonzero(near < threshold)[0]
+    detail = f"min pair distance / dx; {len(close)} particles closer than {threshold:g} dx"
+    if stress is not None and len(close):
+        sig = np.asarray(stress, float)[finite][:, :2, :2]
+        xf = x[finite]
+        with np.errstate(invalid="ignore", divide="ignore"):  # coincident points: no direction, not counted
+            n = (xf[j] - xf) / dist[:, None]
+        snn = np.einsum("ki,kij,kj->k", n, 0.5 * (sig + sig[j]), n)
+        detail += (f", {int((snn[close] > 0).sum())} of them in tension along the pair"
+                   f" (of all nearest pairs {100.0 * np.mean(snn > 0):.0f} %)")
+    return Finding("clumping", ratio, threshold, failed, time if failed else None, detail)
 
 
 def neighbour_pairs(x, radius: float, chunk: int = 1024):
@@ -192,10 +219,6 @@ def amplitude_ratio(times, y, threshold: float = Thresholds.amplitude_ratio) -> 
 
 # -- a run's HDF5 file -----------------------------------------------------------------
 
-def _sigma_xx(g):
-    return g["stress"][:, 0, 0]
-
-
 def assess_file(path, thresholds: Thresholds = Thresholds(), oscillator: str = "tip_deflection") -> Assessment:
     """Every detector over a run file: probes (non-finite, energy, amplitude) and each snapshot
     (non-finite, clumping, free-edge sigma_xx noise). dx and h come from the root attributes
@@ -216,13 +239,14 @@ def assess_file(path, thresholds: Thresholds = Thresholds(), oscillator: str = "
         worst = {}
         for s in snaps:
             ts = float(s.attrs["time"])
-            x, sxx = s["x"][()], _sigma_xx(s)
+            x, stress = s["x"][()], s["stress"][()]
+            sxx = stress[:, 0, 0]
             nf = non_finite([ts], np.concatenate([x.ravel(), sxx])[None, :])
             if nf.failed:
                 worst.setdefault("non_finite_snapshot", Finding("non_finite_snapshot", nf.value, 0.0, True, ts,
                                                                 "snapshot with NaN or inf positions or stress"))
                 continue
-            for found in (clumping(x, dx, thresholds.clump_ratio, ts),
+            for found in (clumping(x, dx, thresholds.clump_ratio, ts, stress),
                           edge_noise(x, sxx, dx, h, thresholds.edge_noise, ts)):
                 prev = worst.get(found.detector)
                 # keep the first failing snapshot, or else the healthy one nearest to failing
