@@ -218,3 +218,59 @@ def test_affine_velocity_gives_the_exact_rates(device, scheme, muscl, gradient, 
     # paper's sums: sum_j x_ji (x) grad W_ij V_j = -I up to the lattice's quadrature error (measured: 0.26 %)
     tol = 1e-4 if momentum == "consistent" else 5e-3
     np.testing.assert_allclose(r.drho.numpy()[: len(x)][inner], -STEEL.density * np.trace(A), rtol=tol)
+
+
+WATER = Material("water", 1000.0, sound_speed=1480.0, fluid=True)
+
+
+@pytest.mark.parametrize("muscl", MUSCL_OPTIONS["riemann_sigma"])
+def test_riemann_sigma_fluid_solid_pair_is_the_fluid_against_a_moving_wall(device, muscl):
+    """A pair of water and aluminium under Riemann-sigma, both orders (water = i, then the solid = i), on
+    random oblique pairs with uniform states (no slopes, so MUSCL leaves them as they are, and test2 takes each
+    side's density from its own pressure by the inverse EOS): the interface
+    state is the exact one of the water's normal traction on both sides with the two velocities and the
+    longitudinal impedances, u* = (Z_w u_w + Z_s u_s) / (Z_w + Z_s), s* = -p_w + Z_w Z_s (u_s - u_w) . e_ws /
+    (Z_w + Z_s), with no shear traction; so the solid's own stress, here an in-plane tension of up to
+    300 MPa that a flat interface does not transmit, changes neither side's rates. Where each side read
+    its own stress the water's rates moved with it (docs/BENCHMARKS.md section 5, the wedge's keel)."""
+    rng = np.random.default_rng(7)
+    n, dx = 64, 1e-3
+    mats = [WATER, ALU]
+    zero = lambda *shape: np.zeros((n,) + shape)  # noqa: E731
+    water = dict(material=np.zeros(n, int), rho=1000.0 * (1 + 0.002 * rng.normal(size=n)), v=rng.normal(size=(n, 2)),
+                 p=rng.uniform(1e6, 1e7, n), S=zero(2, 2), L=np.tile(np.eye(2), (n, 1, 1)), grad_rho=zero(2),
+                 grad_p=zero(2), grad_v=zero(2, 2), grad_sigma=zero(4, 2))
+    tension = rng.uniform(-3e8, 3e8, n)
+    solid = dict(water, material=np.ones(n, int), rho=2700.0 * (1 + 0.002 * rng.normal(size=n)),
+                 v=rng.normal(size=(n, 2)), p=-tension / 3, S=tension[:, None, None] * np.diag([2 / 3, -1 / 3]))
+    ang = rng.uniform(0, 2 * np.pi, n)
+    x_ji = dx * rng.uniform(0.5, 2.0, n)[:, None] * np.stack([np.cos(ang), np.sin(ang)], 1)
+    gW = -rng.uniform(1e5, 1e6, n)[:, None] * x_ji
+    Vj = np.full(n, dx * dx)
+    prm = PairParams()
+    prm.h, prm.radius = H, 2 * H
+    f32 = lambda v, t: wp.array(np.asarray(v, np.float32), dtype=t, device=device)  # noqa: E731
+    r32 = lambda s: {k: np.asarray(v, np.float32).astype(np.float64) if k != "material" else v for k, v in s.items()}  # noqa: E731
+    x32, g32 = (np.asarray(v, np.float32).astype(np.float64) for v in (x_ji, gW))
+    kernel = _flux_kernel(get_scheme("riemann_sigma", muscl))
+    for a, b in ((r32(water), r32(solid)), (r32(solid), r32(water))):
+        out = wp.zeros(n, dtype=float, device=device), wp.zeros(n, dtype=wp.vec2, device=device), \
+            wp.zeros(n, dtype=wp.vec2, device=device)
+        wp.launch(kernel, n, inputs=[_particles(a, mats, device), _particles(b, mats, device), f32(x32, wp.vec2),
+                                     f32(g32, wp.vec2), f32(Vj, float), prm, *out], device=device)
+        drho, acc, face = (o.numpy().astype(np.float64) for o in out)
+        w = a if a["material"][0] == 0 else b
+        # the impedances' densities: the states', under test2 the inverse EOS of each side's own pressure
+        rho = [s["rho"] if muscl != "test2" else mats[s["material"][0]].density + s["p"] / mats[s["material"][0]].c0**2
+               for s in (a, b)]
+        for k in range(n):
+            e = x32[k] / np.linalg.norm(x32[k])
+            u, s = exact(a["v"][k] @ e, -w["p"][k], rho[0][k] * mats[a["material"][k]].cl,
+                         b["v"][k] @ e, -w["p"][k], rho[1][k] * mats[b["material"][k]].cl)
+            r_drho = -2 * a["rho"][k] * (u * e - a["v"][k]) @ g32[k] * Vj[k]  # eq. 42
+            r_acc = 2 * (g32[k] @ e) * Vj[k] / a["rho"][k] * s * e  # eq. 43, no shear traction
+            scale = a["rho"][k] * np.linalg.norm(g32[k]) * Vj[k] * 3.0
+            assert abs(drho[k] - r_drho) < 1e-5 * abs(r_drho) + 2e-4 * scale, (k, drho[k], r_drho)
+            acc_scale = (w["p"][k] + 1e7) * np.linalg.norm(g32[k]) * Vj[k] / a["rho"][k]
+            np.testing.assert_allclose(acc[k], r_acc, rtol=1e-5, atol=2e-4 * acc_scale, err_msg=str(k))
+            np.testing.assert_allclose(face[k], (u - 0.5 * (a["v"][k] + b["v"][k]) @ e) * e, atol=1e-4)

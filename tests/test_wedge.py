@@ -75,11 +75,13 @@ def wagner_run(request, tmp_path_factory):
 
 
 def test_early_keel_pressure_near_wagner(wagner_run):
-    """Keel pressure averaged over 0.2-0.6 ms after contact within 25 % of rho V c_dot (8.0 MPa).
+    """Keel pressure averaged over 0.2-0.6 ms after contact within 15 % of rho V c_dot (8.0 MPa).
 
     Before 0.2 ms the keel probe (radius 2h = 4 cm at H/dx = 3) still holds the spray root and the
     impact transient; after 0.6 ms the plate's deflection relieves the keel (an elastic wedge is not
-    Wagner's rigid one). Measured at H/dx = 3: 7.1 MPa (-11 %); at H/dx = 4: 7.6 MPa (-5 %).
+    Wagner's rigid one). Measured at H/dx = 3: Riemann-p 7.15 MPa (-11 %), Riemann-sigma 7.44 MPa (-7 %);
+    at H/dx = 4: 7.64 and 8.09 MPa. Riemann-sigma with each side of a water-plate pair reading its own
+    stress (`schemes._riemann_sigma_flux`) gave 6.09 MPa (-24 %) at H/dx = 3 and fails here.
     """
     with h5py.File(wagner_run) as f:
         g = f["probes"]
@@ -92,7 +94,7 @@ def test_early_keel_pressure_near_wagner(wagner_run):
     assert wagner == pytest.approx(8.02e6, rel=1e-3)
     assert t[0] == pytest.approx(-t_c) and t[-1] == pytest.approx(6e-4)
     early = pk[(t >= 2e-4) & (t <= 6e-4)].mean()
-    assert abs(early / wagner - 1.0) < 0.25, early
+    assert abs(early / wagner - 1.0) < 0.15, early
 
 
 def test_impact_transient_is_the_acoustic_interface_pressure(wagner_run):

@@ -215,7 +215,16 @@ def _riemann_p_flux(muscl: str, consistent: bool, quadratic: bool, one_material:
 def _riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool, one_material: bool = False):
     """The Riemann-sigma flux; ``one_material`` (`neighbours.LoopBuild`): the interface state of one
     material (`riemann.solve_stress_one`), whose wave speeds divide out (10 registers fewer in
-    riemann_sigma+test1's rates pass: docs/PERFORMANCE.md item 23)."""
+    riemann_sigma+test1's rates pass: docs/PERFORMANCE.md item 23).
+
+    A pair of a fluid and a solid (not in the paper, which says only that a fluid has sigma = -p I): both
+    sides of its Riemann problem take the fluid's stress, so the pair is solved as the fluid against a
+    wall that moves with the solid's (reconstructed) velocity and has the solid's impedances. The fluid
+    is loaded by the solid's motion, the solid by the fluid's pressure and the impedance term; the
+    solid's own stress does not cross the interface. Pairs are oblique to the interface, and e . sigma . e
+    of the solid side would carry the plate's in-plane (bending) stress, which traction continuity
+    (sigma n = -p n) does not transmit, into the fluid as pressure: on the wedge that pulled the keel
+    pressure to a third of Wagner's at H/dx = 10 (docs/BENCHMARKS.md section 5)."""
     pair_weights = _pair_weights(quadratic)
 
     test1 = muscl == "test1"
@@ -250,6 +259,13 @@ def _riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool, one_mater
             sL, sR = wp.static(muscl_sigma)(sL, a.grad_sigma, sR, b.grad_sigma, d)
             rhoL = eos_density((sL[0] + sL[1] + sL[3]) * (-1.0 / 3.0), mi)  # a product: x / 3 is a division
             rhoR = eos_density((sR[0] + sR[1] + sR[3]) * (-1.0 / 3.0), mj)
+        if wp.static(not one_material):
+            # a fluid against a solid: both sides take the fluid's stress (see above)
+            if mi.fluid != mj.fluid:
+                if mi.fluid == 1:
+                    sR = sL
+                else:
+                    sL = sR
         sigL = wp.mat22(sL[0], sL[2], sL[2], sL[1])
         sigR = wp.mat22(sR[0], sR[2], sR[2], sR[1])
         if wp.static(one_material):
