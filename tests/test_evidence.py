@@ -101,13 +101,46 @@ def test_clumping_counts_the_close_pairs_in_tension_along_the_pair():
     assert st.clumping(bad, DX, stress=sigma).detail.endswith(f"(of all nearest pairs {share:.0f} %)")
 
 
-def test_nearest_neighbours_equal_brute_force():
-    rng = np.random.default_rng(3)
-    x = rng.random((300, 2))
-    dist, index = st.nearest_neighbours(x, chunk=64)
+def _brute_distances(x):
     d = np.linalg.norm(x[:, None] - x[None], axis=2)
     np.fill_diagonal(d, np.inf)
-    assert np.array_equal(index, d.argmin(axis=1)) and np.allclose(dist, d.min(axis=1))
+    return d
+
+
+def _point_sets():
+    rng = np.random.default_rng(3)
+    cluster = 1e-3 * rng.random((250, 2))  # a dense cluster, a sparse cloud, far outliers and a lone pair
+    sets = {"uniform": rng.random((300, 2)),
+            "clustered": np.concatenate([cluster, rng.random((40, 2)), [[50.0, -20.0], [50.0, -20.5], [-30.0, 7.0]]]),
+            "lattice": 0.01 * np.stack(np.meshgrid(np.arange(12), np.arange(9)), -1).reshape(-1, 2),  # ties
+            "line": np.stack([np.linspace(0, 1, 50) ** 2, np.zeros(50)], 1)}
+    sets["coincident"] = np.concatenate([sets["uniform"][:30], sets["uniform"][:5]])
+    return sets
+
+
+@pytest.mark.parametrize("name", ["uniform", "clustered", "lattice", "line", "coincident"])
+def test_nearest_neighbours_equal_brute_force(name):
+    x = _point_sets()[name]
+    dist, index = st.nearest_neighbours(x)
+    d = _brute_distances(x)
+    np.testing.assert_allclose(dist, d.min(axis=1), rtol=1e-12, atol=0)
+    assert np.array_equal(d[np.arange(len(x)), index], d.min(axis=1))  # a nearest one, whichever of a tie
+    if name != "coincident":  # distinct distances but for ties: the lowest index of a tie, as argmin gives
+        assert np.array_equal(index, d.argmin(axis=1))
+    lone_d, lone_i = st.nearest_neighbours(x[:1])
+    assert lone_d[0] == np.inf and lone_i[0] == -1
+
+
+@pytest.mark.parametrize("name", ["uniform", "clustered", "lattice", "coincident"])
+@pytest.mark.parametrize("radius", [0.02, 0.15])
+def test_neighbour_pairs_equal_brute_force(name, radius):
+    x = _point_sets()[name]
+    I, J, offset = st.neighbour_pairs(x, radius)
+    d = _brute_distances(x)
+    want = set(zip(*np.nonzero(d < radius)))
+    got = list(zip(I.tolist(), J.tolist()))
+    assert len(got) == len(set(got)) and set(got) == want
+    np.testing.assert_array_equal(offset, x[J] - x[I])
 
 
 def test_non_finite_gives_first_bad_time():

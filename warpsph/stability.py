@@ -102,24 +102,76 @@ def energy_growth(times, energy, reference_time: float = 0.0, factor: float = Th
                    f"max kinetic energy after t = {max(reference_time, t[0]):.3g} s over its maximum until then")
 
 
-def nearest_neighbours(x, chunk: int = 1024) -> tuple[np.ndarray, np.ndarray]:
+def _cell_pairs(xq, x, radius: float, exclude=None, chunk: int = 65536):
+    """Pairs (q, j) of query points ``xq`` (m, 2) and points ``x`` (n, 2) closer than ``radius`` [m],
+    and their squared distances, from a cell list of cell size ``radius`` (each query visits the
+    3 x 3 cells around its own): O(m + n) work and memory for a bounded number of points per cell.
+    ``exclude`` (m,): the index into ``x`` of each query point itself, left out of its pairs; ``chunk``:
+    queries searched at once."""
+    xq, x = np.asarray(xq, float), np.asarray(x, float)
+    exclude = None if exclude is None else np.asarray(exclude)
+    empty = np.zeros(0, np.int64)
+    if len(xq) == 0 or len(x) == 0:
+        return empty, empty, np.zeros(0)
+    origin = np.minimum(xq.min(axis=0), x.min(axis=0))
+    cell = lambda p: np.floor((p - origin) / radius).astype(np.int64) + 1  # noqa: E731  (>= 1: room for -1)
+    cq, cx = cell(xq), cell(x)
+    ny = int(max(cq[:, 1].max(), cx[:, 1].max())) + 2  # a row of cells more than the offsets reach
+    key = cx[:, 0] * ny + cx[:, 1]
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    Q, J, D2 = [], [], []
+    for a in range(0, len(xq), chunk):  # a chunk of queries at a time bounds the candidates held at once
+        rows = np.arange(a, min(a + chunk, len(xq)))
+        for ox in (-1, 0, 1):
+            for oy in (-1, 0, 1):
+                want = (cq[rows, 0] + ox) * ny + cq[rows, 1] + oy
+                lo, hi = np.searchsorted(sorted_key, want, "left"), np.searchsorted(sorted_key, want, "right")
+                count = hi - lo
+                q = np.repeat(rows, count)
+                # the candidates of query k fill output slots [S_k, S_k + count_k): slot s reads sorted
+                # position lo_k + s - S_k
+                j = order[np.arange(int(count.sum())) + np.repeat(lo - (np.cumsum(count) - count), count)]
+                d2 = ((x[j] - xq[q]) ** 2).sum(axis=1)
+                keep = d2 < radius * radius
+                if exclude is not None:
+                    keep &= j != exclude[q]
+                Q.append(q[keep])
+                J.append(j[keep])
+                D2.append(d2[keep])
+    return np.concatenate(Q), np.concatenate(J), np.concatenate(D2)
+
+
+def nearest_neighbours(x) -> tuple[np.ndarray, np.ndarray]:
     """Distance [m] from each of the points ``x`` (n, 2) to its nearest other point, and that
-    point's index; brute force in chunks of rows (O(n^2) work, O(chunk n) memory)."""
+    point's index (inf and -1 for a lone point). A cell-list search: first within the mean spacing
+    of the points' bounding box, then, for the points with no other point that close, within twice
+    that radius, and so on."""
     x = np.asarray(x, float)
-    dist, index = np.full(len(x), np.inf), np.full(len(x), -1)
-    for a in range(0, len(x), chunk):
-        d2 = ((x[a:a + chunk, None, :] - x[None, :, :]) ** 2).sum(axis=2)
-        rows = np.arange(a, min(a + chunk, len(x)))
-        d2[rows - a, rows] = np.inf
-        if len(x) > 1:
-            index[rows] = d2.argmin(axis=1)
-            dist[rows] = np.sqrt(d2[rows - a, index[rows]])
+    n = len(x)
+    dist, index = np.full(n, np.inf), np.full(n, -1)
+    if n < 2:
+        return dist, index
+    span = x.max(axis=0) - x.min(axis=0)
+    diagonal = float(np.hypot(*span))
+    radius = float(np.sqrt(np.prod(np.maximum(span, diagonal / n)) / n)) if diagonal > 0 else 1.0
+    todo = np.arange(n)
+    while len(todo):
+        q, j, d2 = _cell_pairs(x[todo], x, radius, exclude=todo)
+        pick = np.lexsort((j, d2, q))  # per query the nearest, the lower index on a tie
+        q, j, d2 = q[pick], j[pick], d2[pick]
+        first = np.ones(len(q), bool)
+        first[1:] = q[1:] != q[:-1]
+        found = todo[q[first]]
+        dist[found], index[found] = np.sqrt(d2[first]), j[first]
+        todo = todo[index[todo] < 0]
+        radius *= 2.0
     return dist, index
 
 
-def nearest_distances(x, chunk: int = 1024) -> np.ndarray:
+def nearest_distances(x) -> np.ndarray:
     """Distance [m] from each of the points ``x`` (n, 2) to its nearest other point."""
-    return nearest_neighbours(x, chunk)[0]
+    return nearest_neighbours(x)[0]
 
 
 def min_pair_distance(x) -> float:
@@ -157,17 +209,10 @@ def clumping(x, dx: float, threshold: float = Thresholds.clump_ratio, time=None,
     return Finding("clumping", ratio, threshold, failed, time if failed else None, detail)
 
 
-def neighbour_pairs(x, radius: float, chunk: int = 1024):
-    """All ordered pairs (i, j), i != j, closer than ``radius``, and their offsets x_j - x_i."""
+def neighbour_pairs(x, radius: float):
+    """All ordered pairs (i, j), i != j, closer than ``radius``, and their offsets x_j - x_i (a cell list)."""
     x = np.asarray(x, float)
-    I, J = [], []
-    for a in range(0, len(x), chunk):
-        d2 = ((x[None, :, :] - x[a:a + chunk, None, :]) ** 2).sum(axis=2)
-        i, j = np.nonzero(d2 < radius * radius)
-        keep = (i + a) != j
-        I.append(i[keep] + a)
-        J.append(j[keep])
-    I, J = np.concatenate(I), np.concatenate(J)
+    I, J, _ = _cell_pairs(x, x, radius, exclude=np.arange(len(x)))
     return I, J, x[J] - x[I]
 
 
