@@ -1,6 +1,7 @@
 """Fluid particles and the wedge impact (SPEC 7.2): water at rest, Wagner's keel pressure,
 fluid constitutive law, and the half model against the full one."""
 
+import math
 from pathlib import Path
 
 import h5py
@@ -11,6 +12,7 @@ import warpsph
 from warpsph.model import FREE, PRESCRIBED, Material, Model, Wall
 from warpsph.schemes import get_scheme
 from warpsph.solver import Solver
+from warpsph.stability import assess_file
 from warpsph.wedge import wagner_keel_pressure
 
 WEDGE = Path(__file__).resolve().parents[1] / "cases" / "wedge.toml"
@@ -122,6 +124,21 @@ def test_fluid_has_no_deviatoric_stress_and_eos_pressure(wagner_run):
     assert np.abs(p).max() > 1e6  # the water is loaded
     assert np.abs(dev).max() == 0.0
     np.testing.assert_allclose(p, 1480.0**2 * (rho - 1000.0), atol=2e-3 * np.abs(p).max())
+
+
+def test_energy_detector_does_not_apply_to_the_driven_wedge(wagner_run):
+    """The wedge's supports are driven at 30 m/s: they do work on the water, whose kinetic energy grows
+    beyond the start's (the free plate's), so `stability.energy_growth`'s premise, a body that can only
+    lose kinetic energy, does not hold and the file's assessment marks it not applicable. Applied, the
+    detector failed every full wedge run (H/dx = 3, Riemann-sigma + test1: 1.2 x the start's at 0.79 ms,
+    3.7 x by 2.5 ms; a sweep's rows included); this run of 0.6 ms reaches 1.19 x."""
+    with h5py.File(wagner_run) as f:
+        e = f["probes/kinetic_energy"][()]
+    assert e.max() > 1.1 * e[0]  # the growth that the detector reads as energy creation
+    a = assess_file(wagner_run)
+    (energy,) = [x for x in a.findings if x.detector == "energy_growth"]
+    assert not energy.failed and math.isnan(energy.value) and "not applicable" in energy.detail
+    assert a.healthy, a.failed_detectors
 
 
 def test_solid_snapshot_stress_and_supports(wagner_run):

@@ -7,7 +7,8 @@ same functions serve a run's HDF5 file (:func:`assess_file`) and a live ``State`
 * ``non_finite``: first time a probe or snapshot value is NaN or infinite;
 * ``energy_growth``: kinetic energy over the run against its maximum in a reference window at
   the start (an impulsively started elastic body can only lose kinetic energy to strain
-  energy and dissipation, so sustained growth beyond the initial level is energy creation);
+  energy and dissipation, so sustained growth beyond the initial level is energy creation); not
+  applicable to a scene whose prescribed particles move and so do work on it (the wedge);
 * ``clumping``: minimum pair distance over the initial spacing dx (tensile-instability
   clumping and fracture pull pairs together, < 0.5 dx); with the stress, how many of the close
   pairs are in tension along the pair, beside the share of all nearest pairs that are;
@@ -25,6 +26,7 @@ from dataclasses import asdict, dataclass, field
 import h5py
 import numpy as np
 
+from .model import PRESCRIBED
 from .report import half_period_peaks, zero_crossings
 from .smoothing import SUPPORT, W_numpy
 
@@ -275,12 +277,17 @@ def assess_file(path, thresholds: Thresholds = Thresholds(), oscillator: str = "
         t = g["time"][()]
         names = [k for k in g if k != "time"]
         out.findings.append(non_finite(t, np.stack([g[k][()] for k in names], axis=1)))
+        snaps = sorted(f["snapshots"].values(), key=lambda s: s.attrs["time"])
         if "kinetic_energy" in g:
-            out.findings.append(energy_growth(t, g["kinetic_energy"][()], thresholds.reference_time,
-                                              thresholds.energy_factor))
+            if snaps and _driven(snaps[0]):
+                out.findings.append(Finding("energy_growth", float("nan"), thresholds.energy_factor, False, None,
+                                            "not applicable: prescribed particles move and do work on the scene "
+                                            "(e.g. the wedge's supports), so its kinetic energy may grow"))
+            else:
+                out.findings.append(energy_growth(t, g["kinetic_energy"][()], thresholds.reference_time,
+                                                  thresholds.energy_factor))
         if oscillator in g:
             out.findings.append(amplitude_ratio(t, g[oscillator][()], thresholds.amplitude_ratio))
-        snaps = sorted(f["snapshots"].values(), key=lambda s: s.attrs["time"])
         worst = {}
         for s in snaps:
             ts = float(s.attrs["time"])
@@ -299,6 +306,14 @@ def assess_file(path, thresholds: Thresholds = Thresholds(), oscillator: str = "
                     worst[found.detector] = found
         out.findings.extend(worst.values())
     return out
+
+
+def _driven(snapshot) -> bool:
+    """Whether the snapshot has PRESCRIBED particles that move (a scene driven by prescribed motion)."""
+    if "kind" not in snapshot:
+        return False
+    moving = snapshot["kind"][()] == PRESCRIBED
+    return bool(moving.any() and np.any(snapshot["v"][()][moving] != 0.0))
 
 
 def _worse(a: Finding, b: Finding) -> bool:
