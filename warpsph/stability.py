@@ -235,9 +235,11 @@ def edge_noise(x, field_values, dx: float, h: float, threshold: float = Threshol
     shepard = dx * dx * (w0 + np.bincount(I, w, n))
     basis = np.concatenate([np.ones((len(I), 1)), d], axis=1)  # (pairs, 3): 1, dx, dy
     A = np.zeros((n, 3, 3))
-    np.add.at(A, I, w[:, None, None] * basis[:, :, None] * basis[:, None, :])
     rhs = np.zeros((n, 3))
-    np.add.at(rhs, I, (w * f[J])[:, None] * basis)
+    for a in range(3):  # per-particle sums of the pairs, by bincount (np.add.at is ~10 x slower)
+        rhs[:, a] = np.bincount(I, w * f[J] * basis[:, a], n)
+        for b in range(a, 3):
+            A[:, a, b] = A[:, b, a] = np.bincount(I, w * basis[:, a] * basis[:, b], n)
     fit = np.bincount(I, minlength=n) >= 3  # a particle with fewer neighbours has no linear fit
     A[fit] += 1e-12 * np.trace(A[fit], axis1=1, axis2=2)[:, None, None] * np.eye(3)
     smooth = f.copy()
