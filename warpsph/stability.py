@@ -171,14 +171,9 @@ def nearest_neighbours(x) -> tuple[np.ndarray, np.ndarray]:
     return dist, index
 
 
-def nearest_distances(x) -> np.ndarray:
-    """Distance [m] from each of the points ``x`` (n, 2) to its nearest other point."""
-    return nearest_neighbours(x)[0]
-
-
 def min_pair_distance(x) -> float:
     """Smallest distance [m] between two of the points ``x`` (n, 2)."""
-    return float(nearest_distances(x).min(initial=np.inf))
+    return float(nearest_neighbours(x)[0].min(initial=np.inf))
 
 
 def clumping(x, dx: float, threshold: float = Thresholds.clump_ratio, time=None, stress=None) -> Finding:
