@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from warpsph.model import FREE, Material, Model
+from warpsph.sim.model import FREE, Material, Model
 
 STEEL = Material("steel", 7800.0, 200e9, 0.3)
 

@@ -20,13 +20,23 @@ from __future__ import annotations
 import argparse
 import sys
 
+from warpsph.analysis.charts import chart_tables, summary_table
+from warpsph.analysis.export import export_vtk
+from warpsph.analysis.render import FIELDS, render
+from warpsph.analysis.report import format_report, report, to_json
+from warpsph.analysis.stability import assess_file
+from warpsph.analysis.sweep import TABLE, finished_keys, load_spec, point_key, points, run_sweep
+from warpsph.runtime.case import load_case, parse_overrides
+from warpsph.runtime.output import check_run_file
+from warpsph.runtime.runner import device_problems, resume, run
+from warpsph.schema import CaseError
+
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 3
 EXIT_UNHEALTHY = 4
 
 
 def _parser():
-    from .render import FIELDS
 
     p = argparse.ArgumentParser(prog="warpsph", description="SPH for elastic structures on NVIDIA Warp")
     sub = p.add_subparsers(dest="command", required=True)
@@ -52,7 +62,7 @@ def _parser():
                    help="override a case key for every point, over the grid (restricts an axis to one value)")
     w.add_argument("--dry-run", action="store_true", help="list the points and whether each is done")
     c = sub.add_parser("chart", help="charts (PNG) from results tables")
-    c.add_argument("tables", nargs="+", help="results.jsonl files written by sweep, or tools/beam_accuracy.py tables")
+    c.add_argument("tables", nargs="+", help="results.jsonl files written by sweep, or validation/beam/accuracy.py tables")
     c.add_argument("--out", default="docs/figures", help="output directory (default docs/figures)")
     c.add_argument("--prefix", help="file name prefix (default: the table's directory name and '_')")
     c.add_argument("--device-name", help="device name for rows that record none (e.g. \"NVIDIA H100 80GB HBM3\")")
@@ -72,8 +82,6 @@ def _parser():
 
 
 def _run(args) -> int:
-    from .case import CaseError, load_case, parse_overrides
-    from .runner import device_problems, resume, run
 
     if bool(args.case) == bool(args.resume):
         raise CaseError("run: give either a case file or --resume FILE")
@@ -99,8 +107,6 @@ def _run(args) -> int:
 
 
 def _report(args) -> int:
-    from .output import check_run_file
-    from .report import format_report, report, to_json
 
     check_run_file(args.file, "report", scene="beam")
     m = report(args.file)
@@ -109,8 +115,6 @@ def _report(args) -> int:
 
 
 def _export(args) -> int:
-    from .export import export_vtk
-    from .output import check_run_file
 
     check_run_file(args.file, "export", probes=False)
     pvd = export_vtk(args.file, args.vtk)
@@ -119,8 +123,6 @@ def _export(args) -> int:
 
 
 def _sweep(args) -> int:
-    from .case import parse_overrides
-    from .sweep import TABLE, finished_keys, load_spec, point_key, points, run_sweep
 
     spec = load_spec(args.spec, parse_overrides(args.overrides))
     if args.device:
@@ -140,9 +142,6 @@ def _sweep(args) -> int:
 
 
 def _stability(args) -> int:
-    from .output import check_run_file
-    from .report import to_json
-    from .stability import assess_file
 
     check_run_file(args.file, "stability")
     a = assess_file(args.file)
@@ -161,7 +160,6 @@ def _stability(args) -> int:
 def _files_exist(files):
     from pathlib import Path
 
-    from .case import CaseError
 
     missing = [f"file not found: {f}" for f in files if not Path(f).is_file()]
     if missing:
@@ -169,12 +167,10 @@ def _files_exist(files):
 
 
 def _chart(args) -> int:
-    from .charts import chart_tables, summary_table
 
     _files_exist(args.tables)
     written = chart_tables(args.tables, args.out, args.prefix, args.device_name)
     if not written and not args.markdown:
-        from .case import CaseError
 
         raise CaseError(f"chart: nothing to draw from {', '.join(args.tables)} (no rows that any chart reads)")
     for path in written:
@@ -185,8 +181,6 @@ def _chart(args) -> int:
 
 
 def _render(args) -> int:
-    from .output import check_run_file
-    from .render import render
 
     for f in args.files:
         check_run_file(f, "render", probes=False)
@@ -197,7 +191,6 @@ def _render(args) -> int:
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
-    from .case import CaseError
 
     try:
         commands = {"run": _run, "report": _report, "export": _export, "sweep": _sweep, "chart": _chart,

@@ -50,15 +50,16 @@ import dataclasses
 import numpy as np
 import warp as wp
 
-from .boundary import Ghosts
-from .fields import NEIGHBOUR_GRADIENTS, GradientRecord, PairParams, make_fields
-from .integrate import Advance, launch_advance, make_advance
-from .interactions import can_renormalise, launch_rates, rates_kernel
-from .layout import strided_view
-from .model import Model, State
-from .neighbours import SKIN, LoopBuild, Neighbours
-from .renormalisation import launch_renormalise, renormalise_kernel
-from .schemes import Scheme
+from warpsph.engine.boundary import Ghosts
+from warpsph.engine.integrate import Advance, launch_advance, make_advance
+from warpsph.engine.loops import LoopBuild
+from warpsph.engine.neighbours import SKIN, Neighbours
+from warpsph.engine.rates import can_renormalise, launch_rates, rates_kernel
+from warpsph.engine.renormalisation import launch_renormalise, renormalise_kernel
+from warpsph.schemes.base import Scheme
+from warpsph.sim.fields import NEIGHBOUR_GRADIENTS, GradientRecord, PairParams, make_fields
+from warpsph.sim.layout import strided_view
+from warpsph.sim.model import Model, State
 
 
 class Scratch:

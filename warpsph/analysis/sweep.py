@@ -1,0 +1,252 @@
+"""Parameter sweeps: a grid of runs of one case file, resumable, into one results table.
+
+A sweep file (TOML) names the base case, the device, the output directory, overrides for
+every point and the grid axes::
+
+    [sweep]
+    case = "../beam.toml"            # relative to the sweep file
+    device = "cpu"
+    output = "out/sweeps/beam_schemes"   # relative to the current directory
+    max_wall_s = 0                   # stop a run at its next progress line after this; 0 = never
+                                     # (a run whose CFL time step collapses never gets there: fix time.dt)
+
+    [set]                            # overrides applied to every point
+    "time.end" = 0.0155
+
+    [grid]                           # every combination of the axes
+    "solver.scheme,solver.muscl" = [["delta", "none"], ["riemann_p", "pu"]]   # coupled keys
+    "geometry.resolution" = [6, 10, 20]
+
+The table ``<output>/results.jsonl`` holds one JSON object per finished point: its
+``key`` (the full override set, canonical JSON), every validated case parameter
+(``parameters``, dotted keys), the scene's accuracy figures (``metrics``; for the beam those
+of :func:`warpsph.report.beam_metrics`), the stability detectors (``stability``), wall time,
+steps, ns per particle-step, steps/s, the Courant number of the last step (``cfl``), device and
+device name, status and the run's HDF5 file
+(``file``, under ``<output>/runs/``, relative to the table). A point whose row exists is not
+run again, so an interrupted sweep resumes where it stopped; rows whose status starts with
+``error`` (the tool failed, not the physics) are retried.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import platform
+import re
+import sys
+import time as _time
+from pathlib import Path
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from warpsph.analysis.report import report
+from warpsph.analysis.stability import assess_file
+from warpsph.runtime.case import load_case
+from warpsph.runtime.runner import device_problems, run
+from warpsph.schema import CaseError
+
+TABLE = "results.jsonl"
+
+
+def _beam_metrics(path) -> dict:
+
+    m = report(path)
+    return {k: v for k, v in m.items() if k not in ("scheme", "device", "n_particles", "n_steps", "dt",
+                                                     "wall_time_s", "status", "resolution")}
+
+
+#: per-scene accuracy figures of a finished run file (scenes without a reference add none;
+#: the wedge adds its pressure and deflection figures here)
+SCENE_METRICS = {"beam": _beam_metrics}
+
+
+class WallLimit(Exception):
+    """Raised from the run's progress callback when a point exceeds ``max_wall_s``."""
+
+
+def load_spec(path, overrides: dict | None = None) -> dict:
+    """Read a sweep file. ``overrides`` (``--set``) apply to every point and take precedence
+    over the grid: ``--set geometry.resolution=6`` runs only the resolution-6 points."""
+    path = Path(path)
+    if not path.is_file():
+        raise CaseError(f"sweep file not found: {path}")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"{path.name}: malformed TOML: {exc}") from exc
+    problems = [f"unknown section [{k}] in {path.name} (expected sweep, set, grid)"
+                for k in raw if k not in ("sweep", "set", "grid")]
+    sw = raw.get("sweep", {})
+    problems += [f"unknown key sweep.{k}" for k in sw if k not in ("case", "device", "output", "max_wall_s")]
+    if "case" not in sw:
+        problems.append("sweep.case is required (the base case file)")
+    for axis, values in raw.get("grid", {}).items():
+        keys = axis.split(",")
+        if not isinstance(values, list) or not values:
+            problems.append(f"grid.{axis}: expected a non-empty list of values")
+        elif len(keys) > 1 and not all(isinstance(v, list) and len(v) == len(keys) for v in values):
+            problems.append(f"grid.{axis}: each value must be a list of {len(keys)} values")
+    if "case" in sw and not (path.parent / sw["case"]).is_file():
+        problems.append(f"sweep.case: case file not found: {path.parent / sw['case']}")
+    if problems:
+        raise CaseError(problems)
+    return {
+        "path": path,
+        "case": (path.parent / sw["case"]).resolve(),
+        "device": sw.get("device", "cpu"),
+        "output": Path(sw.get("output", Path("out") / "sweeps" / path.stem)),
+        "max_wall_s": float(sw.get("max_wall_s", 0.0)),
+        "set": raw.get("set", {}),
+        "pin": dict(overrides or {}),
+        "grid": raw.get("grid", {}),
+    }
+
+
+def points(spec) -> list[dict]:
+    """Every distinct override set of the grid (``set``, then the axes, then ``pin``), in grid order."""
+    axes = []
+    for axis, values in spec["grid"].items():
+        keys = axis.split(",")
+        axes.append([dict(zip(keys, v if len(keys) > 1 else [v])) for v in values])
+    out = {}
+    for combo in itertools.product(*axes):
+        p = dict(spec["set"])
+        for part in combo:
+            p.update(part)
+        p.update(spec.get("pin", {}))
+        out.setdefault(point_key(p), p)
+    return list(out.values())
+
+
+def point_key(overrides: dict) -> str:
+    return json.dumps(overrides, sort_keys=True, separators=(",", ":"))
+
+
+def run_file_name(overrides: dict, grid_keys) -> str:
+    """Readable, unique HDF5 name: the grid values, then a hash of the whole override set."""
+    words = "_".join(str(overrides[k]) for k in grid_keys if k in overrides)
+    words = re.sub(r"[^A-Za-z0-9.+-]+", "-", words).strip("-")[:60] or "run"
+    digest = hashlib.sha1(point_key(overrides).encode()).hexdigest()[:8]
+    return f"{words}_{digest}.h5"
+
+
+def device_name(device: str) -> str:
+    """Human name of a device: the GPU model for CUDA, the processor for the CPU."""
+    if device.startswith("cuda"):
+        import warp as wp
+
+        return wp.get_device(device).name
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def read_table(path) -> list[dict]:
+    """The rows of a results table, one per point (a retried point's last row wins)."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    rows = {}
+    for line in path.read_text().splitlines():
+        if line.strip():
+            row = json.loads(line)
+            rows[row["key"]] = row
+    return list(rows.values())
+
+
+def finished_keys(table) -> set[str]:
+    """The keys of the rows a sweep does not run again: all but those that failed (``error: ...``) or were
+    refused (``invalid: ...``), which a rerun retries after the cause is fixed (the code, the base case)."""
+    return {r["key"] for r in read_table(table) if not str(r.get("status", "")).startswith(("error", "invalid"))}
+
+
+def _flatten(data: dict) -> dict:
+    return {f"{sec}.{k}": v for sec, keys in data.items() for k, v in keys.items()}
+
+
+def _watchdog(limit_s: float, log):
+    start = _time.perf_counter()
+
+    def watch(msg):
+        log(msg)
+        if limit_s and _time.perf_counter() - start > limit_s:
+            raise WallLimit(f"stopped: wall-time limit {limit_s:g} s")
+
+    return watch
+
+
+def _courant(path, dt):
+    """The run's Courant number dt c_l / h (last step), from the scene's ``info.cl``, ``info.h``."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        cl, h = f.attrs.get("info.cl"), f.attrs.get("info.h")
+        dt = dt if dt is not None else f.attrs.get("dt")
+    return float(dt * cl / h) if cl is not None and h is not None and dt else None
+
+
+def run_point(spec, overrides: dict, out: Path, runner, log) -> dict:
+    """Run one point and return its table row (without ``key``)."""
+
+    row = {"overrides": overrides, "device": spec["device"], "device_name": device_name(spec["device"]),
+           "file": str(out.relative_to(spec["output"]))}
+    try:
+        case = load_case(spec["case"], overrides)
+    except CaseError as exc:
+        return {**row, "status": "invalid: " + "; ".join(exc.problems)}
+    row["parameters"] = _flatten(case.data)
+    started = _time.perf_counter()
+    try:
+        res = runner(case, device=spec["device"], out=out, log=_watchdog(spec["max_wall_s"], log))
+        row.update(status=res.status, wall_time_s=res.wall_time_s, n_steps=res.n_steps, n_particles=res.n_particles,
+                   sim_time_s=res.sim_time, dt_s=res.dt, ns_per_particle_step=res.ns_per_particle_step,
+                   steps_per_s=res.n_steps / max(res.wall_time_s, 1e-12))
+    except WallLimit as exc:
+        row.update(status=str(exc), wall_time_s=_time.perf_counter() - started)
+    except CaseError as exc:
+        return {**row, "status": "invalid: " + "; ".join(exc.problems)}
+    except Exception as exc:  # one bad point must not end the sweep; it is retried on resume
+        return {**row, "status": f"error: {type(exc).__name__}: {exc}"}
+    row["cfl"] = _courant(out, row.get("dt_s"))
+    metrics = SCENE_METRICS.get(case["case.scene"])
+    try:
+        row["metrics"] = metrics(out) if metrics else {}
+    except (KeyError, ValueError, IndexError) as exc:
+        row["metrics"] = {"error": str(exc)}
+    row["stability"] = assess_file(out).to_dict()
+    return row
+
+
+def run_sweep(spec, runner=None, log=None) -> list[dict]:
+    """Run every point of ``spec`` that has no row yet; return the whole table."""
+
+    if problems := device_problems(spec["device"]):  # before any point: each would record the same refusal
+        raise CaseError(problems)
+    runner = runner or run
+    log = log if log is not None else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    outdir = Path(spec["output"])
+    (outdir / "runs").mkdir(parents=True, exist_ok=True)
+    table = outdir / TABLE
+    done = finished_keys(table)
+    grid_keys = [k for axis in spec["grid"] for k in axis.split(",")]
+    todo = points(spec)
+    for n, p in enumerate(todo, 1):
+        key = point_key(p)
+        if key in done:
+            log(f"[{n}/{len(todo)}] done already: {key}")
+            continue
+        log(f"[{n}/{len(todo)}] running: {key}")
+        row = {"key": key, **run_point(spec, p, outdir / "runs" / run_file_name(p, grid_keys), runner, log)}
+        with table.open("a") as f:
+            f.write(json.dumps(row, default=float) + "\n")
+        log(f"[{n}/{len(todo)}] {row['status']}")
+    return read_table(table)

@@ -1,0 +1,387 @@
+"""Case files: TOML, validated against a schema, with ``--set section.key=value`` overrides
+and an explicit hook file for formulas (a few lines of Python next to the case).
+
+Every problem found is reported at once in a :class:`CaseError`, one line each: wrong types,
+values out of range, unknown sections and keys (with the nearest valid name), missing
+sections and required keys, and inconsistent combinations (a fixed time step above the
+acoustic limit cfl h / c_l, output intervals that do not fit the probe interval, hook
+functions that do not exist). Nothing here compiles a Warp kernel.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import importlib.util
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from warpsph.schema import CaseError, Key
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from warpsph.scenes import SCENES
+from warpsph.schemes.base import (GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_MAX_CFL,
+                                  QUADRATIC_SCHEMES, quadratic_max_cfl)
+from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS
+
+
+def _pos(v):
+    return v > 0
+
+
+def _nonneg(v):
+    return v >= 0
+
+
+def _file_name(v):
+    return bool(v) and not any(c in v for c in "/\\:") and v not in (".", "..")
+
+
+def _growth(v):
+    return v == 0 or v > 1
+
+
+COMMON = {
+    "case": {
+        "name": Key(str, "case", _file_name, "a non-empty file name (no '/', '\\' or ':')", "run name"),
+        "scene": Key(str, doc="scene builder: beam | rings | wedge"),
+        "hooks": Key(str, "", doc="Python file (relative to the case) with the formula functions"),
+    },
+    "time": {
+        "end": Key(float, check=_pos, rule="> 0", doc="simulated time [s] after the scene's time origin (first contact for the wedge)"),
+        "dt": Key(float, 0.0, _nonneg, ">= 0", "fixed time step [s]; 0 = acoustic CFL"),
+        "dt_beyond_cfl": Key(bool, False, doc="accept a fixed time.dt above the acoustic limit solver.cfl h / c_l "
+                             "(stability studies: cases/sweeps/beam_cfl.toml, validation/stability/cfl_limit.py)"),
+        "probe_interval": Key(float, 1.0e-5, _pos, "> 0", "probe sampling interval [s]"),
+        "snapshot_interval": Key(float, 0.0, _nonneg, ">= 0", "snapshot interval [s]; 0 = first and last only"),
+        "checkpoint_interval": Key(float, 0.0, _nonneg, ">= 0",
+                                   "checkpoint interval [s]; 0 = with every snapshot (and always at the end)"),
+        "progress_interval": Key(float, 5.0, _pos, "> 0", "wall seconds between progress lines"),
+    },
+    "solver": {
+        "scheme": Key(str, "delta", lambda v: v in MUSCL_OPTIONS, "one of " + ", ".join(MUSCL_OPTIONS)),
+        "muscl": Key(str, "none", doc="MUSCL option: none | pu (riemann_p) | test1, test2 (riemann_sigma)"),
+        "gradient": Key(str, "linear", lambda v: v in GRADIENT_OPTIONS, "one of " + ", ".join(GRADIENT_OPTIONS),
+                        "renormalised-gradient fit: linear (eq. 19-20) | quadratic (docs/PHYSICS.md)"),
+        "momentum": Key(str, "paper", lambda v: v in MOMENTUM_OPTIONS, "one of " + ", ".join(MOMENTUM_OPTIONS),
+                        "central sums: paper (eq. 16-17, 28-29, 42-43) | consistent (docs/PHYSICS.md)"),
+        "alpha": Key(float, 0.5, lambda v: 0 <= v <= 1, "in [0, 1] (the time step covers the viscous limit up to 1)",
+                     "delta-SPH artificial viscosity"),
+        "delta": Key(float, 0.1, lambda v: 0 <= v <= 1, "in [0, 1] (the time step covers the diffusive limit up to 1)",
+                     "delta-SPH density diffusion"),
+        "cfl": Key(float, 0.3, lambda v: 0 < v <= 1.0, "in (0, 1]", "Courant number on c_l + |U|"),
+        "h_over_dx": Key(float, 1.5, lambda v: 1.0 <= v <= 3.0, "in [1, 3]", "smoothing length / spacing"),
+        "midpoint_gradients": Key(str, "fresh", lambda v: v in MIDPOINT_GRADIENTS, "one of " + ", ".join(MIDPOINT_GRADIENTS),
+                                  "fresh (the renormalisation pass at every evaluation) | step_start (the midpoint "
+                                  "reuses the step start's; one pair loop fewer a step) | previous_step (integrator "
+                                  "extrapolated: the previous step's, from its one pair loop; docs/PERFORMANCE.md)"),
+        "integrator": Key(str, "midpoint", lambda v: v in INTEGRATORS, "one of " + ", ".join(INTEGRATORS),
+                          "midpoint (explicit midpoint, two evaluations of the rates a step) | extrapolated (the "
+                          "midpoint extrapolated from the last two steps: one evaluation a step, docs/PERFORMANCE.md)"),
+        "fast_math": Key(bool, False, doc="CUDA's approximate division and square root in the two pair loops "
+                         "(--use_fast_math; ignored on the CPU; docs/PERFORMANCE.md items 13 and 20)"),
+        "particle_order": Key(str, "scene", lambda v: v in ("scene", "morton"), "scene or morton",
+                              "storage order: scene (the builder's lattice order) | morton (Z-order of the initial "
+                              "positions; docs/PERFORMANCE.md); outputs are in the scene's order either way"),
+    },
+    "run": {
+        "max_energy_growth": Key(float, 100.0, _growth, "0 (off) or > 1",
+                                 "guard: stop when the kinetic energy exceeds this multiple of its early maximum"),
+    },
+}
+
+
+@dataclass
+class Case:
+    data: dict
+    path: Path | None
+    text: str
+    schema: dict
+
+    def __getitem__(self, dotted: str):
+        sec, key = dotted.split(".", 1)
+        return self.data[sec][key]
+
+    def hook(self, dotted: str) -> Callable:
+        """The function named by key ``dotted`` in the case's hooks file."""
+        name = self[dotted]
+        hooks = self.data["case"]["hooks"]
+        if not hooks:
+            raise CaseError(f"{dotted} = {name!r} needs case.hooks (a Python file)")
+        base = self.path.parent if self.path else Path.cwd()
+        file = (base / hooks).resolve()
+        if not file.is_file():
+            raise CaseError(f"case.hooks: file not found: {file}")
+        spec = importlib.util.spec_from_file_location(f"warpsph_hooks_{file.stem}", file)
+        if spec is None or spec.loader is None:
+            raise CaseError(f"case.hooks: {file.name} is not a Python file (.py)")
+        module = importlib.util.module_from_spec(spec)
+        try:
+            spec.loader.exec_module(module)
+        except Exception as exc:  # a user's file: report, do not trace back
+            raise CaseError(f"case.hooks: {file.name} failed to load: {exc}") from exc
+        fn = getattr(module, name, None)
+        if not callable(fn):
+            raise CaseError(f"{dotted}: {file.name} has no function {name!r}")
+        return fn
+
+
+def parse_value(text: str):
+    """A TOML literal (``1e-3``, ``true``, ``"x"``, ``[1, 2]``); a bare word is a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _nearest(name, options):
+    m = difflib.get_close_matches(name, list(options), n=1, cutoff=0.5)
+    return f" (did you mean {m[0]!r}?)" if m else ""
+
+
+def _coerce(value, key: Key):
+    want = key.type
+    if want is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if want is int and isinstance(value, float) and value.is_integer():
+        return int(value)
+    if isinstance(value, bool) and want is not bool:
+        raise TypeError
+    if not isinstance(value, want):
+        raise TypeError
+    if want is float and not math.isfinite(value):
+        raise TypeError
+    return value
+
+
+def _typename(t):
+    return {float: "a number", int: "an integer", str: "a string", bool: "true or false"}.get(t, str(t))
+
+
+def _apply_overrides(data: dict, overrides: dict, problems: list):
+    for dotted, value in (overrides or {}).items():
+        if "." not in dotted:
+            problems.append(f"--set {dotted}: expected section.key=value")
+            continue
+        sec, key = dotted.split(".", 1)
+        data.setdefault(sec, {})
+        if not isinstance(data[sec], dict):
+            problems.append(f"--set {dotted}: [{sec}] is not a section")
+            continue
+        data[sec][key] = value
+
+
+def _check_section(sec: str, given, keys: dict, out: dict, problems: list):
+    """Type and range of every key of one section; fills ``out`` with values and defaults."""
+    required = [k for k, spec in keys.items() if spec.default is None]
+    if given is None:
+        if required:
+            problems.append(f"section [{sec}] is missing; it needs {', '.join(required)}")
+            return
+        given = {}
+    for k in given:
+        if k not in keys:
+            problems.append(f"unknown key {sec}.{k}{_nearest(k, keys)}")
+    for k, spec in keys.items():
+        if k not in given:
+            if spec.default is None:
+                problems.append(f"{sec}.{k} is required ({spec.doc})" if spec.doc else f"{sec}.{k} is required")
+            else:
+                out[k] = spec.default
+            continue
+        try:
+            v = _coerce(given[k], spec)
+        except TypeError:
+            problems.append(f"{sec}.{k} must be {_typename(spec.type)}, got {given[k]!r}")
+            continue
+        if spec.check is not None and not spec.check(v):
+            problems.append(f"{sec}.{k} = {v!r}: must be {spec.rule}")
+            continue
+        out[k] = v
+
+
+def _check_intervals(out: dict) -> list:
+    """Output intervals against the run length and the probe interval."""
+    t, problems = out["time"], []
+    if t["probe_interval"] > t["end"]:
+        problems.append("time.probe_interval is longer than time.end")
+    for k in ("snapshot_interval", "checkpoint_interval"):
+        if 0 < t[k] < t["probe_interval"]:
+            problems.append(f"time.{k} = {t[k]:g} s is shorter than time.probe_interval = {t['probe_interval']:g} s "
+                            "(outputs happen at the first probe time on or after each scheduled time); use 0 or at least the "
+                            "probe interval")
+    return problems
+
+
+def _check_dt(out: dict, acoustic) -> list:
+    """A fixed dt against the probe interval and the CFL limit."""
+    t, s, problems = out["time"], out["solver"], []
+    if t["dt"] <= 0:
+        return problems
+    if t["dt"] > 0.5 * t["probe_interval"]:
+        problems.append(f"time.dt = {t['dt']:g} s must be at most half of time.probe_interval "
+                        f"({0.5 * t['probe_interval']:g} s): a probe interval holds an even number of steps")
+    if acoustic is not None and not t["dt_beyond_cfl"]:
+        h, c = acoustic(out)
+        limit = s["cfl"] * h / c
+        if t["dt"] > limit * (1 + 1e-9):
+            problems.append(f"time.dt = {t['dt']:g} s exceeds the acoustic limit solver.cfl h / c_l = "
+                            f"{s['cfl']:g} x {h:.4g} m / {c:.5g} m/s = {limit:.4g} s (time.dt_beyond_cfl = true "
+                            "accepts it, for stability studies)")
+    return problems
+
+
+def _check_hooks(out: dict, schema: dict, path: Path | None) -> list:
+    """Every hook key names a function that exists in case.hooks."""
+    named = [f"{sec}.{k}" for sec, keys in schema.items() for k, spec in keys.items()
+             if spec.hook and out.get(sec, {}).get(k)]
+    if not named:
+        return []
+    probe = Case(out, path, "", schema)
+    problems = []
+    for dotted in named:
+        try:
+            probe.hook(dotted)
+        except CaseError as exc:
+            problems += [p for p in exc.problems if p not in problems]
+    return problems
+
+
+class _AlreadyReported(KeyError):
+    """A consistency check read a key whose own problem is already listed."""
+
+
+class _Reported(dict):
+    """A section of checked values; a key that failed its own check raises :class:`_AlreadyReported`."""
+
+    def __missing__(self, key):
+        raise _AlreadyReported(key)
+
+
+def _check_muscl(out: dict) -> list:
+    s = out["solver"]
+    if s["muscl"] in MUSCL_OPTIONS[s["scheme"]]:
+        return []
+    return [f"solver.muscl = {s['muscl']!r} is not available for scheme {s['scheme']!r}; "
+            f"choose one of {', '.join(MUSCL_OPTIONS[s['scheme']])}"]
+
+
+def _check_gradient(out: dict) -> list:
+    s, problems = out["solver"], []
+    if s["gradient"] == "quadratic" and s["scheme"] not in QUADRATIC_SCHEMES:
+        problems.append(f"solver.gradient = 'quadratic' is available for scheme {' or '.join(QUADRATIC_SCHEMES)} "
+                        f"only (docs/PHYSICS.md)")
+    return problems
+
+
+def _check_quadratic_cfl(out: dict) -> list:
+    s = out["solver"]
+    limit = quadratic_max_cfl(s["integrator"])
+    if s["gradient"] != "quadratic" or s["cfl"] <= limit:
+        return []
+    if limit == QUADRATIC_MAX_CFL:
+        return [f"solver.cfl = {s['cfl']} is above {limit}, the measured stability limit with solver.gradient = "
+                f"'quadratic'"]
+    return [f"solver.cfl = {s['cfl']} is above {limit}, the stability limit with solver.gradient = 'quadratic' and "
+            f"solver.integrator = 'extrapolated' (where the midpoint integrator at CFL {QUADRATIC_MAX_CFL} costs as "
+            f"much; docs/PERFORMANCE.md item 24)"]
+
+
+def _check_integrator(out: dict) -> list:
+    s = out["solver"]
+    if s["integrator"] == "extrapolated" and s["midpoint_gradients"] == "step_start":
+        return ["solver.midpoint_gradients = 'step_start' needs solver.integrator = 'midpoint' (it reuses the "
+                "gradients of a step's first evaluation; the extrapolated integrator evaluates once a step)"]
+    if s["midpoint_gradients"] == "previous_step":
+        if s["integrator"] != "extrapolated":
+            return ["solver.midpoint_gradients = 'previous_step' needs solver.integrator = 'extrapolated' (it takes "
+                    "the gradients of the previous step's one evaluation)"]
+        if s["gradient"] != "linear":
+            return ["solver.midpoint_gradients = 'previous_step' takes solver.gradient = 'linear' (the quadratic "
+                    "fit's K_i enters the pair weight)"]
+    return []
+
+
+def validate(raw: dict, overrides: dict | None = None, path: Path | None = None, text: str = "") -> Case:
+    """Check ``raw`` (parsed TOML) with ``overrides`` applied; raise :class:`CaseError` listing every problem."""
+
+    problems = []
+    data = copy.deepcopy(raw)
+    _apply_overrides(data, overrides, problems)
+
+    scene = data.get("case", {}).get("scene") if isinstance(data.get("case"), dict) else None
+    schema = dict(COMMON)
+    if scene is None:
+        problems.append("case.scene is missing (choose one of " + ", ".join(SCENES) + ")")
+    elif not isinstance(scene, str) or scene not in SCENES:
+        problems.append(f"case.scene: unknown scene {scene!r}{_nearest(str(scene), SCENES)}; choose one of {', '.join(SCENES)}")
+        scene = None
+    else:
+        schema.update(SCENES[scene].schema)
+
+    out = {}
+    # without a known scene, only a section that no scene has is unknown (the scene's error says the rest)
+    known = schema if scene is not None else {**schema, **{k: v for sc in SCENES.values() for k, v in sc.schema.items()}}
+    for sec in data:
+        if sec not in known:
+            problems.append(f"unknown section [{sec}]{_nearest(sec, known)}")
+        elif not isinstance(data[sec], dict):
+            problems.append(f"[{sec}] must be a table")
+    for sec, keys in schema.items():
+        out[sec] = {}
+        given = data.get(sec)
+        _check_section(sec, given if isinstance(given, dict) or given is None else {}, keys, out[sec], problems)
+
+    # a check that reads a key already reported (absent from ``out``) is skipped; the others still run
+    acoustic = SCENES[scene].acoustic if scene is not None else None
+    checks = [_check_muscl, _check_gradient, _check_quadratic_cfl, _check_integrator, _check_intervals, lambda o: _check_dt(o, acoustic),
+              lambda o: _check_hooks(o, schema, path)]
+    if scene is not None:
+        checks.insert(2, SCENES[scene].check)
+    checked = {sec: _Reported(keys) for sec, keys in out.items()}
+    for check in checks:
+        try:
+            problems += check(checked)
+        except _AlreadyReported:
+            pass
+    if problems:
+        raise CaseError(problems)
+    if overrides:
+        text = text + "\n# --set overrides\n" + "\n".join(f"# {k} = {v!r}" for k, v in overrides.items())
+    return Case(out, path, text, schema)
+
+
+def load_case(path, overrides: dict | None = None) -> Case:
+    """Read, override and validate a case file."""
+    path = Path(path)
+    if not path.is_file():
+        raise CaseError(f"case file not found: {path}")
+    text = path.read_text()
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"{path.name}: malformed TOML: {exc}") from exc
+    return validate(raw, overrides, path, text)
+
+
+def parse_overrides(items, problems: list | None = None) -> dict:
+    """``--set`` items as {dotted key: value}. A malformed item raises CaseError, or with ``problems`` is
+    listed there and left out (so the case checks can still report the other items' problems)."""
+    out, bad = {}, []
+    for item in items or []:
+        if "=" not in item:
+            bad.append(f"--set {item}: expected section.key=value")
+            continue
+        k, v = item.split("=", 1)
+        out[k.strip()] = parse_value(v.strip())
+    if bad and problems is None:
+        raise CaseError(bad)
+    if problems is not None:
+        problems += bad
+    return out

@@ -1,0 +1,119 @@
+"""The vibrating cantilever (SPEC 7.1, paper section IV.A)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from warpsph.physics.smoothing import SUPPORT
+from warpsph.scenes.base import STRAIN_ENERGY, Probe, Scene, beam_material, solid_material_keys
+from warpsph.schema import CaseError, Key
+from warpsph.sim.model import FREE, PRESCRIBED, Material, Model, Wall
+
+
+def beam_schema():
+
+    pos = lambda v: v > 0  # noqa: E731
+    return {
+        "material": solid_material_keys(),
+        "geometry": {
+            "length": Key(float, check=pos, rule="> 0", doc="free length L [m]"),
+            "thickness": Key(float, check=pos, rule="> 0", doc="thickness H [m]"),
+            "resolution": Key(int, check=lambda v: v >= 2, rule=">= 2", doc="particles across the thickness, H/dx"),
+            "clamp": Key(str, "particles", lambda v: v in ("particles", "ghosts"), "particles or ghosts"),
+            "clamp_layers": Key(int, 0, lambda v: v >= 0, ">= 0", "layers of clamp particles; 0 = cover the support 2h"),
+        },
+        "initial": {
+            "velocity": Key(str, "", doc="hook function (x, case) -> (n, 2) velocity; empty = at rest", hook=True),
+            "xi": Key(float, -65e-6, doc="velocity amplitude factor"),
+            "k": Key(float, 3.75, check=pos, rule="> 0", doc="mode wave number [rad/m]"),
+        },
+    }
+
+
+def beam_check(d):
+    g = d["geometry"]
+    problems = []
+    nx = g["length"] / (g["thickness"] / g["resolution"])
+    if abs(nx - round(nx)) > 1e-6 * nx:
+        problems.append(f"geometry.length / (thickness / resolution) = {nx:.4g} must be a whole number of particles")
+    if round(nx) < 2:
+        problems.append("geometry.length is shorter than two particle spacings")
+    if g["clamp"] == "ghosts" and g["clamp_layers"]:
+        problems.append("geometry.clamp_layers applies to clamp = \"particles\" only (clamp is \"ghosts\")")
+    return problems
+
+
+def beam_acoustic(d):
+    """(h, c_l) of a validated beam case, for the fixed-time-step check."""
+    g = d["geometry"]
+    mat = Material("solid", d["material"]["density"], d["material"]["youngs_modulus"], d["material"]["poisson_ratio"])
+    return d["solver"]["h_over_dx"] * g["thickness"] / g["resolution"], mat.cl
+
+
+def build_beam(case, device) -> Scene:
+    """Cantilever clamped at x = 0 (SPEC 7.1), mid-plane at y = 0.
+
+    Clamp "particles": ``clamp_layers`` columns of PRESCRIBED (motionless) particles of the
+    same material at x < 0, whose density and stress evolve; "ghosts": a no-slip ghost wall
+    at x = 0 (eq. 49-51 with u_g = -u_i) and no clamp particles.
+    """
+    g = case.data["geometry"]
+    mat = beam_material(case)
+    L, H, res = g["length"], g["thickness"], g["resolution"]
+    dx = H / res
+    h = case["solver.h_over_dx"] * dx
+    nx = int(round(L / dx))
+    layers = g["clamp_layers"] or int(math.ceil(SUPPORT * h / dx))
+    if g["clamp"] == "ghosts":
+        layers = 0
+    ix = np.arange(-layers, nx)
+    jy = np.arange(res)
+    X, Y = np.meshgrid((ix + 0.5) * dx, -0.5 * H + (jy + 0.5) * dx, indexing="ij")
+    x = np.stack([X.ravel(), Y.ravel()], axis=1)
+    col = np.repeat(ix, res)
+    kind = np.where(col < 0, PRESCRIBED, FREE).astype(np.int32)
+    n = len(x)
+    mass = np.full(n, mat.density * dx * dx)
+
+    walls, capacity = [], 0
+    if g["clamp"] == "ghosts":
+        walls = [Wall(point=(0.0, 0.0), normal=(1.0, 0.0), no_slip=True)]
+        capacity = 2 * res * int(math.ceil(SUPPORT * h / dx) + 1) + 16
+
+    model = Model(x0=x, mass=mass, material=np.zeros(n, np.int32), kind=kind, v_prescribed=np.zeros((n, 2)),
+                  materials=[mat], dx=dx, h=h, walls=walls, ghost_capacity=capacity, device=device)
+
+    v = np.zeros((n, 2))
+    if case["initial.velocity"]:
+        fn = case.hook("initial.velocity")
+        free = kind == FREE
+        try:
+            vf = np.asarray(fn(x[free], case), dtype=np.float64)
+        except Exception as exc:
+            raise CaseError(f"initial.velocity: hook {case['initial.velocity']!r} failed: {exc}") from exc
+        if vf.shape != (int(free.sum()), 2) or not np.all(np.isfinite(vf)):
+            raise CaseError(f"initial.velocity: hook must return a finite ({int(free.sum())}, 2) array, got shape {vf.shape}")
+        v[free] = vf
+
+    tip = np.flatnonzero(col == nx - 1)
+    root = np.flatnonzero(col == 0)
+    y_root = x[root, 1]
+    I = H**3 / 12.0
+    probes = [
+        Probe("tip_deflection", "displacement", tip, np.full(len(tip), 1.0 / len(tip)), (1,), "m",
+              "mean y-displacement of the last particle column (x0 = L - dx/2): the mid-thickness deflection",
+              (float(x[tip[0], 0]), 0.0)),
+        Probe("root_moment", "stress", root, -I * y_root / np.sum(y_root**2), (0, 0), "N m / m",
+              "M = -int sigma_xx y dA at the first free column (x0 = dx/2), as -I times the least-squares slope "
+              "of sigma_xx(y); positive when the upper fibres are compressed (w'' > 0)",
+              (float(x[root[0], 0]), 0.0)),
+        Probe("kinetic_energy", "kinetic_energy", unit="J / m", description="sum 1/2 m |v|^2 of the free particles"),
+        STRAIN_ENERGY,
+    ]
+    margin = 3 * SUPPORT * h
+    bounds = (np.array([-layers * dx - margin, -0.5 * H - margin]), np.array([L + margin, 0.5 * H + margin]))
+    info = {"dx": dx, "h": h, "nx": nx, "clamp_layers": layers, "E_plane_strain": mat.plane_strain_modulus,
+            "c_bar": math.sqrt(mat.youngs_modulus / mat.density), "c0": mat.c0, "cl": mat.cl, "ct": mat.ct}
+    return Scene(model, v, probes, bounds, info)

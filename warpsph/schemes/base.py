@@ -1,0 +1,127 @@
+"""The interchangeable pair interactions: one ``@wp.func`` flux per scheme x MUSCL option.
+
+Every flux has the signature ``(a: Particle, b: Particle, x_ji, r, inv_r, gW, Vj, prm: PairParams) ->
+PairFlux`` for particle a = i and its neighbour b = j, with ``gW = grad_i W_ij``,
+``x_ji = x_j - x_i`` and ``inv_r = 1 / r``; the scheme's ``reader`` (`fields.particle_reader`) loads exactly the fields
+its flux uses, once for i before the pair loop and once per neighbour within 2h. The pair loop
+(`interactions.py`) is written once and calls the selected flux through ``wp.static``, so
+the choice is made when the kernel is built, never per pair at run time.
+
+schemes:  plain          central SPH, no stabilisation (to show what the others cure)
+          delta          delta-SPH for solids (eq. 16-21)
+          riemann_p      Riemann-p (eq. 22-30), MUSCL "none" | "pu"
+          riemann_sigma  Riemann-sigma (eq. 31-45), MUSCL "none" | "test1" | "test2"
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import warp as wp
+
+from warpsph.physics.gradients import own_weight
+from warpsph.sim.fields import GradientRecord, PairParams, Particle, particle_reader
+
+MUSCL_OPTIONS = {
+    "plain": ("none",),
+    "delta": ("none",),
+    "riemann_p": ("none", "pu"),
+    "riemann_sigma": ("none", "test1", "test2"),
+}
+GRADIENT_OPTIONS = ("linear", "quadratic")
+MOMENTUM_OPTIONS = ("paper", "consistent")
+QUADRATIC_SCHEMES = ("plain", "delta", "riemann_p", "riemann_sigma")
+QUADRATIC_MAX_CFL = 0.2  #: measured stability limit of the quadratic fit with the midpoint stepper
+#: the quadratic fit's with the extrapolated integrator (solver.integrator): delta [quadratic, consistent] on the
+#: beam (H/dx = 6, ghost clamp, 3 ms) runs at 0.12 and blows up at 0.15; at H/dx = 10, CFL 0.2, both it and
+#: riemann_sigma+test1 [quadratic, consistent] blow up within 150 steps (docs/PERFORMANCE.md item 24)
+QUADRATIC_MAX_CFL_EXTRAPOLATED = 0.1
+
+
+def quadratic_max_cfl(integrator: str) -> float:
+    """The largest Courant number the quadratic fit is run at with ``integrator`` (solver.integrator)."""
+    return QUADRATIC_MAX_CFL_EXTRAPOLATED if integrator == "extrapolated" else QUADRATIC_MAX_CFL
+
+
+def parse_variant(label: str):
+    """``scheme[+muscl][:gradient,momentum]`` -> (scheme, muscl, gradient, momentum)."""
+    base, _, opts = label.partition(":")
+    scheme, _, muscl = base.partition("+")
+    parts = opts.split(",") if opts else ["linear", "paper"]
+    if len(parts) != 2:
+        raise ValueError(f"variant {label!r}: after ':' give gradient,momentum (e.g. delta:quadratic,consistent)")
+    return scheme, muscl or "none", parts[0], parts[1]
+
+
+def variant_label(scheme: str, muscl: str = "none", gradient: str = "linear", momentum: str = "paper") -> str:
+    """The label ``parse_variant`` reads: ``scheme[+muscl][:gradient,momentum]``, defaults left out."""
+    base = scheme if muscl == "none" else f"{scheme}+{muscl}"
+    return base if (gradient, momentum) == ("linear", "paper") else f"{base}:{gradient},{momentum}"
+
+
+@dataclass(frozen=True)
+class Scheme:
+    name: str
+    muscl: str
+    #: ``make_flux(one_material) -> wp.func``: the pair flux, built for a model of one material or of several
+    make_flux: object
+    need_grad_rho: bool
+    need_grad_p: bool
+    need_grad_sigma: bool
+    grad_v_from_faces: bool  #: grad U from the interface velocities (eq. 45) instead of eq. 30
+    stress_pressure: bool  #: solid pressure from the stress update (eq. 6) instead of the EOS
+    gradient: str = "linear"  #: renormalised gradient fit: "linear" (eq. 19-20) or "quadratic"
+    momentum: str = "paper"  #: "paper" sums or the "consistent" (energy-conserving) central part
+    record: GradientRecord = GradientRecord()  #: the renormalisation outputs ``flux`` reads of a neighbour
+
+    def flux(self, one_material: bool = False):
+        """wp.func (a, b, x_ji, r, inv_r, gW, Vj, prm) -> PairFlux (module docstring; ``one_material``: see
+        `neighbours.LoopBuild`)."""
+        return self.make_flux(one_material)
+
+    def reader(self, one_material: bool = False):
+        """wp.func (k, rec, constants, materials, grads) -> Particle: what ``flux`` reads
+        (`fields.particle_reader`; ``one_material``: see `neighbours.LoopBuild`)."""
+        return particle_reader(self.record, one_material)
+
+    @property
+    def sigma_rows(self) -> tuple:
+        """The rows of grad sigma (xx, yy, xy, zz) the passes sum and the record holds, () where the flux reads
+        none: test1 reconstructs sigma_xx, yy and xy (its zz row stays zero); test2 reconstructs xx, yy and zz
+        but keeps all four, since a ghost of an inclined symmetry wall mixes the xy row into xx and yy
+        (`boundary.mirror_gradients`)."""
+        if not self.need_grad_sigma:
+            return ()
+        return (0, 1, 2) if self.muscl == "test1" else (0, 1, 2, 3)
+
+    @property
+    def consistent(self) -> bool:
+        return self.momentum == "consistent"
+
+    @property
+    def label(self) -> str:
+        base = self.name if self.muscl == "none" else f"{self.name}+{self.muscl}"
+        extras = [o for o, default in ((self.gradient, "linear"), (self.momentum, "paper")) if o != default]
+        return base + (f"[{','.join(extras)}]" if extras else "")
+
+
+@functools.cache
+def pair_weights(quadratic: bool):
+    """``weights(a, b, x_ji, r, gW, prm)`` -> rows g_ij and g_ji, the pair weights of the renormalised
+    gradients of particles a = i and b = j (the quadratic fit's K terms only when it is selected).
+
+    Gradients are taken over a particle's own material (renormalisation.py), so the consistent
+    sums apply to pairs of one material; the fluxes keep the paper's sums for mixed pairs."""
+
+    weight = own_weight(quadratic)
+
+    @wp.func
+    def weights(a: Particle, b: Particle, x_ji: wp.vec2, r: float, gW: wp.vec2, prm: PairParams) -> wp.mat22:
+        g_ij = wp.static(weight)(a.L, a.K, x_ji, r, gW, prm.h)
+        g_ji = wp.static(weight)(b.L, b.K, x_ji, r, -gW, prm.h)  # q(d) is even in d
+        return wp.mat22(g_ij[0], g_ij[1], g_ji[0], g_ji[1])
+
+    return weights
+
+
