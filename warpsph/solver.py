@@ -56,7 +56,7 @@ from warpsph.engine.loops import LoopBuild
 from warpsph.engine.neighbours import SKIN, Neighbours
 from warpsph.engine.rates import can_renormalise, launch_rates, rates_kernel
 from warpsph.engine.renormalisation import launch_renormalise, renormalise_kernel
-from warpsph.schemes.base import Scheme
+from warpsph.schemes.base import QUADRATIC_MAX_CFL, Scheme, quadratic_max_cfl, scheme_problems
 from warpsph.sim.fields import NEIGHBOUR_GRADIENTS, GradientRecord, PairParams, make_fields
 from warpsph.sim.layout import strided_view
 from warpsph.sim.model import Model, State
@@ -105,15 +105,34 @@ INTEGRATORS = ("midpoint", "extrapolated")  #: two evaluations of the rates a st
 LANES_BY_SIZE = ((10_000, 8), (32_768, 4), (100_000, 2))
 
 
-def check_previous_step(scheme: Scheme, integrator: str):
-    """ValueError unless ``midpoint_gradients = "previous_step"`` can serve ``scheme`` under ``integrator``
-    (module docstring)."""
-    if integrator != "extrapolated":
-        raise ValueError("midpoint_gradients = 'previous_step' takes the gradients of the previous step's one "
-                         "evaluation: it needs integrator = 'extrapolated'")
-    if not can_renormalise(scheme):
-        raise ValueError(f"midpoint_gradients = 'previous_step' takes the linear fit (the quadratic fit's K_i enters "
-                         f"the pair weight); got {scheme.label}")
+def option_problems(scheme: str, muscl: str = "none", gradient: str = "linear", momentum: str = "paper",
+                    integrator: str = "midpoint", midpoint_gradients: str = "fresh", cfl: float | None = None) -> list:
+    """Every reason the solver options do not combine, one line each, worded with the case keys: the
+    scheme's (`schemes.scheme_problems`), the stepper's (module docstring) and, given ``cfl``, the quadratic
+    fit's measured Courant limit. The one copy of these rules: the case check lists them, `Solver` raises them
+    (without the Courant limit, which a stability study may exceed)."""
+    problems = scheme_problems(scheme, muscl, gradient, momentum)
+    if integrator not in INTEGRATORS:
+        return problems + [f"solver.integrator = {integrator!r} is unknown; choose one of {', '.join(INTEGRATORS)}"]
+    if midpoint_gradients not in MIDPOINT_GRADIENTS:
+        return problems + [f"solver.midpoint_gradients = {midpoint_gradients!r} is unknown; choose one of "
+                           f"{', '.join(MIDPOINT_GRADIENTS)}"]
+    if integrator == "extrapolated" and midpoint_gradients == "step_start":
+        problems.append("solver.midpoint_gradients = 'step_start' needs solver.integrator = 'midpoint' (it reuses the "
+                        "gradients of a step's first evaluation; the extrapolated integrator evaluates once a step)")
+    if midpoint_gradients == "previous_step":
+        if integrator != "extrapolated":
+            problems.append("solver.midpoint_gradients = 'previous_step' needs solver.integrator = 'extrapolated' (it "
+                            "takes the gradients of the previous step's one evaluation)")
+        elif gradient != "linear":
+            problems.append("solver.midpoint_gradients = 'previous_step' takes solver.gradient = 'linear' (the "
+                            "quadratic fit's K_i enters the pair weight)")
+    if cfl is not None and gradient == "quadratic" and cfl > quadratic_max_cfl(integrator):
+        limit = quadratic_max_cfl(integrator)
+        stepper = "" if limit == QUADRATIC_MAX_CFL else " and solver.integrator = 'extrapolated'"
+        problems.append(f"solver.cfl = {cfl} is above {limit}, the measured stability limit with solver.gradient = "
+                        f"'quadratic'{stepper} (docs/results.md)")
+    return problems
 
 
 def single_pass(scheme: Scheme) -> bool:
@@ -168,16 +187,10 @@ class Solver:
                  lanes: int | None = None, fused: bool = True, fast_math: bool = False,
                  max_registers: int | None = None, midpoint_gradients: str = "fresh",
                  integrator: str = "midpoint"):
-        if midpoint_gradients not in MIDPOINT_GRADIENTS:
-            raise ValueError(f"midpoint_gradients must be one of {', '.join(MIDPOINT_GRADIENTS)}, "
-                             f"got {midpoint_gradients!r}")
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
-        if integrator == "extrapolated" and midpoint_gradients == "step_start":
-            raise ValueError("midpoint_gradients = 'step_start' reuses the gradients of a step's first evaluation, "
-                             "which the extrapolated integrator does not make (one evaluation a step)")
-        if midpoint_gradients == "previous_step":
-            check_previous_step(scheme, integrator)
+        problems = option_problems(scheme.name, scheme.muscl, scheme.gradient, scheme.momentum, integrator,
+                                   midpoint_gradients)
+        if problems:
+            raise ValueError("; ".join(problems))
         #: "midpoint": two evaluations of the rates a step; "extrapolated": one (module docstring)
         self.integrator = integrator
         self.model = model

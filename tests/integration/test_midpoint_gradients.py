@@ -235,10 +235,10 @@ def test_previous_step_lag_is_first_order_and_only_where_gradients_are_read(devi
 
 def test_previous_step_is_refused_where_it_cannot_serve():
     model, _ = _body("cpu")
-    with pytest.raises(ValueError, match="needs integrator = 'extrapolated'"):
+    with pytest.raises(ValueError, match="needs solver.integrator = 'extrapolated'"):
         Solver(model, get_scheme("delta"), midpoint_gradients="previous_step")
     for variant in (("delta", "none", "quadratic", "paper"), ("riemann_sigma", "test1", "quadratic", "consistent")):
-        with pytest.raises(ValueError, match="takes the linear fit"):
+        with pytest.raises(ValueError, match="takes solver.gradient = 'linear'"):
             Solver(model, get_scheme(*variant), integrator="extrapolated", midpoint_gradients="previous_step")
 
 

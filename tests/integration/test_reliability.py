@@ -73,7 +73,7 @@ BAD_OVERRIDES = [
     (["solver.integrator=extrapolated", "solver.midpoint_gradients=previous_step", "solver.gradient=quadratic",
       "solver.cfl=0.1"], "'previous_step' takes solver.gradient = 'linear'"),
     (["solver.integrator=extrapolated", "solver.gradient=quadratic", "solver.cfl=0.2"],
-     "the stability limit with solver.gradient = 'quadratic' and solver.integrator = 'extrapolated'"),
+     "stability limit with solver.gradient = 'quadratic' and solver.integrator = 'extrapolated'"),
     (["solver.gradient=quadratic", "solver.cfl=0.25"], "is above 0.2, the measured stability limit with solver.gradient"),
 ]
 

@@ -205,12 +205,12 @@ def test_wedge_summary_chart_references_and_solid_render(tmp_path, monkeypatch):
 
 
 def test_quadratic_fit_is_refused_for_the_wedge():
-    with pytest.raises(warpsph.case.CaseError, match="not available for the wedge"):
+    with pytest.raises(warpsph.CaseError, match="not available for the wedge"):
         warpsph.load_case(WEDGE, {"solver.gradient": "quadratic", "solver.cfl": 0.2})
     warpsph.load_case(WEDGE, {"solver.momentum": "consistent"})  # the consistent sums alone stay allowed
 
 
 @pytest.mark.parametrize("key,value", [("material.density", 1e9), ("material.youngs_modulus", 1e20)])
 def test_the_plate_material_has_the_beams_ranges(key, value):
-    with pytest.raises(warpsph.case.CaseError, match=key):
+    with pytest.raises(warpsph.CaseError, match=key):
         warpsph.load_case(WEDGE, {key: value})

@@ -94,7 +94,7 @@ def test_a_run_file_another_process_writes_is_left_alone(long_run, tmp_path):
     holder = subprocess.Popen([sys.executable, "-c", code, str(path)], stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "open"
-        with pytest.raises(warpsph.case.CaseError, match="open for writing by another process"):
+        with pytest.raises(warpsph.CaseError, match="open for writing by another process"):
             long_run._continuable(path)
     finally:
         holder.kill()

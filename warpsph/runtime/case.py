@@ -26,9 +26,8 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from warpsph.scenes import SCENES
-from warpsph.schemes.base import (GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_MAX_CFL,
-                                  QUADRATIC_SCHEMES, quadratic_max_cfl)
-from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS
+from warpsph.schemes.base import GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS
+from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS, option_problems
 
 
 def _pos(v):
@@ -264,48 +263,11 @@ class _Reported(dict):
         raise _AlreadyReported(key)
 
 
-def _check_muscl(out: dict) -> list:
+def _check_options(out: dict) -> list:
+    """How the solver options combine (`solver.option_problems`, the one copy of those rules)."""
     s = out["solver"]
-    if s["muscl"] in MUSCL_OPTIONS[s["scheme"]]:
-        return []
-    return [f"solver.muscl = {s['muscl']!r} is not available for scheme {s['scheme']!r}; "
-            f"choose one of {', '.join(MUSCL_OPTIONS[s['scheme']])}"]
-
-
-def _check_gradient(out: dict) -> list:
-    s, problems = out["solver"], []
-    if s["gradient"] == "quadratic" and s["scheme"] not in QUADRATIC_SCHEMES:
-        problems.append(f"solver.gradient = 'quadratic' is available for scheme {' or '.join(QUADRATIC_SCHEMES)} "
-                        f"only (docs/PHYSICS.md)")
-    return problems
-
-
-def _check_quadratic_cfl(out: dict) -> list:
-    s = out["solver"]
-    limit = quadratic_max_cfl(s["integrator"])
-    if s["gradient"] != "quadratic" or s["cfl"] <= limit:
-        return []
-    if limit == QUADRATIC_MAX_CFL:
-        return [f"solver.cfl = {s['cfl']} is above {limit}, the measured stability limit with solver.gradient = "
-                f"'quadratic'"]
-    return [f"solver.cfl = {s['cfl']} is above {limit}, the stability limit with solver.gradient = 'quadratic' and "
-            f"solver.integrator = 'extrapolated' (where the midpoint integrator at CFL {QUADRATIC_MAX_CFL} costs as "
-            f"much; docs/PERFORMANCE.md item 24)"]
-
-
-def _check_integrator(out: dict) -> list:
-    s = out["solver"]
-    if s["integrator"] == "extrapolated" and s["midpoint_gradients"] == "step_start":
-        return ["solver.midpoint_gradients = 'step_start' needs solver.integrator = 'midpoint' (it reuses the "
-                "gradients of a step's first evaluation; the extrapolated integrator evaluates once a step)"]
-    if s["midpoint_gradients"] == "previous_step":
-        if s["integrator"] != "extrapolated":
-            return ["solver.midpoint_gradients = 'previous_step' needs solver.integrator = 'extrapolated' (it takes "
-                    "the gradients of the previous step's one evaluation)"]
-        if s["gradient"] != "linear":
-            return ["solver.midpoint_gradients = 'previous_step' takes solver.gradient = 'linear' (the quadratic "
-                    "fit's K_i enters the pair weight)"]
-    return []
+    return option_problems(s["scheme"], s["muscl"], s["gradient"], s["momentum"], s["integrator"],
+                           s["midpoint_gradients"], s.get("cfl"))  # a bad cfl is reported on its own
 
 
 def validate(raw: dict, overrides: dict | None = None, path: Path | None = None, text: str = "") -> Case:
@@ -340,10 +302,10 @@ def validate(raw: dict, overrides: dict | None = None, path: Path | None = None,
 
     # a check that reads a key already reported (absent from ``out``) is skipped; the others still run
     acoustic = SCENES[scene].acoustic if scene is not None else None
-    checks = [_check_muscl, _check_gradient, _check_quadratic_cfl, _check_integrator, _check_intervals, lambda o: _check_dt(o, acoustic),
+    checks = [_check_options, _check_intervals, lambda o: _check_dt(o, acoustic),
               lambda o: _check_hooks(o, schema, path)]
     if scene is not None:
-        checks.insert(2, SCENES[scene].check)
+        checks.insert(1, SCENES[scene].check)
     checked = {sec: _Reported(keys) for sec, keys in out.items()}
     for check in checks:
         try:

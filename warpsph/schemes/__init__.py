@@ -8,14 +8,15 @@ from __future__ import annotations
 import functools
 
 from warpsph.schemes.base import (GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_MAX_CFL,
-                                  QUADRATIC_SCHEMES, Scheme, parse_variant, quadratic_max_cfl, variant_label)
+                                  QUADRATIC_SCHEMES, Scheme, parse_variant, quadratic_max_cfl, scheme_problems,
+                                  variant_label)
 from warpsph.schemes.central import central_flux
 from warpsph.schemes.riemann_p import riemann_p_flux
 from warpsph.schemes.riemann_sigma import riemann_sigma_flux
 from warpsph.sim.fields import GradientRecord
 
 __all__ = ["GRADIENT_OPTIONS", "MOMENTUM_OPTIONS", "MUSCL_OPTIONS", "QUADRATIC_MAX_CFL", "QUADRATIC_SCHEMES", "Scheme",
-           "get_scheme", "parse_variant", "quadratic_max_cfl", "variant_label"]
+           "get_scheme", "parse_variant", "quadratic_max_cfl", "scheme_problems", "variant_label"]
 
 
 @functools.cache
@@ -27,16 +28,9 @@ def get_scheme(name: str, muscl: str = "none", gradient: str = "linear", momentu
     central part of the momentum and continuity sums (the scheme's own stabilisation,
     delta terms or Riemann dissipation, is added unchanged).
     """
-    if name not in MUSCL_OPTIONS:
-        raise ValueError(f"unknown scheme {name!r}; choose one of {', '.join(MUSCL_OPTIONS)}")
-    if muscl not in MUSCL_OPTIONS[name]:
-        raise ValueError(f"scheme {name!r} has no MUSCL option {muscl!r}; choose one of {', '.join(MUSCL_OPTIONS[name])}")
-    if gradient not in GRADIENT_OPTIONS:
-        raise ValueError(f"unknown gradient {gradient!r}; choose one of {', '.join(GRADIENT_OPTIONS)}")
-    if momentum not in MOMENTUM_OPTIONS:
-        raise ValueError(f"unknown momentum {momentum!r}; choose one of {', '.join(MOMENTUM_OPTIONS)}")
-    if gradient == "quadratic" and name not in QUADRATIC_SCHEMES:
-        raise ValueError(f"gradient 'quadratic' is available for {', '.join(QUADRATIC_SCHEMES)} only")
+    problems = scheme_problems(name, muscl, gradient, momentum)
+    if problems:
+        raise ValueError("; ".join(problems))
     c, q = momentum == "consistent", gradient == "quadratic"
     slopes = (name == "riemann_p" and muscl == "pu") or (name == "riemann_sigma" and muscl != "none")
     reads = {"L": c, "K": c and q, "grad_rho": name == "delta" or muscl == "test1", "grad_p": muscl == "pu",
