@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Beam step-rate benchmark: steps/s, ns per particle-step and wall time per scheme and resolution.
 
-    python benchmarks/bench_beam.py --device cuda:0 --resolutions 10 20 40 --steps 2000 --json out.json
+    python -m benchmarks.bench_beam --device cuda:0 --resolutions 10 20 40 --steps 2000 --json out/bench_beam.json
 
 Kernels are compiled and (on CUDA) the step graph captured before the clock starts; the
 timed section is ``Solver.advance`` over ``--steps`` steps followed by a device
@@ -69,7 +69,7 @@ def bench(resolution, label, device, steps, use_graph, target_s=1.0):
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m benchmarks.bench_beam", description=__doc__.splitlines()[0])
     p.add_argument("--device", type=device_arg, default="cpu")
     p.add_argument("--resolutions", type=at_least(int, 2, "H/dx"), nargs="+", default=[10, 20])
     p.add_argument("--schemes", type=variant_or_all_arg, nargs="+", default=["delta"],

@@ -1,5 +1,6 @@
-"""Timing helpers shared by the benchmark tools (benchmarks/bench.py, benchmarks/bench_beam.py), and the argument
-types the tools' parsers check their input with (variant labels, devices, bounds, output files).
+"""Timing helpers shared by the benchmark tools (`benchmarks.bench`, `benchmarks.bench_beam`), and the argument
+types the tools' parsers, the validation scripts' too, check their input with (variant labels, devices, bounds,
+output files).
 
 ``measure(run, device)`` times ``run(n)`` (n repetitions of the measured work, e.g.
 ``Solver.advance`` over n steps) between two device synchronisations. Without a fixed

@@ -48,7 +48,7 @@ def sectors_per_warp(x: np.ndarray, radius: float) -> float:
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m benchmarks.locality", description=__doc__.splitlines()[0])
     p.add_argument("run", help="a run's HDF5 file (with snapshots)")
     p.add_argument("--shuffled", action="store_true", help="also the first snapshot in random order")
     a = p.parse_args(argv)

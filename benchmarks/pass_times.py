@@ -7,9 +7,10 @@ Each pass is launched ``--reps`` times at the state `bench.block_solver` leaves 
 built); the row is the fastest launch, synchronised, in ms and in ns per particle. The minimum is
 what to compare between two checkouts on a machine whose speed wanders (a shared CPU): slow launches
 are interference, never the code. ``--both`` times the one-material loops (the block has one material;
-`LoopBuild.one_material`, the Solver's choice on CUDA) and the general loops, launches interleaved. Run each checkout alternately (``cd <archive> && PYTHONPATH=$PWD
-python -m benchmarks.pass_times ...``). On CUDA the launches are direct (no graph), so the times include a
-launch's few microseconds; `bench.py --profile` has the device time of every kernel in a step.
+`LoopBuild.one_material`, the Solver's choice on CUDA) and the general loops, launches interleaved.
+Run each checkout alternately (``cd <archive> && PYTHONPATH=$PWD python -m benchmarks.pass_times ...``).
+On CUDA the launches are direct (no graph), so the times include a launch's few microseconds;
+``python -m benchmarks.bench --profile`` has the device time of every kernel in a step.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ def pass_times(label: str, size: int, device, reps: int, both: bool = False) -> 
     solver, a, _ = bench.block_solver(model, label)
     m, nb, f = solver.model, solver.neighbours, solver.fields(a)
     adv = make_advance(m, a, a.v, solver.dt, 0.5, solver.mid, nb, end_of_step=False)  # a step's first half, fused
-    # checkouts before docs/PERFORMANCE.md item 22 have no gradient record (the tool times those too)
+    # older checkouts have no gradient record (`Scratch.record`); the tool times those too
     record = (solver.scratch.record,) if hasattr(solver.scratch, "record") else ()
     builds = {"solver": solver.build}
     if both:
@@ -67,7 +68,7 @@ def pass_times(label: str, size: int, device, reps: int, both: bool = False) -> 
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m benchmarks.pass_times", description=__doc__.splitlines()[0])
     p.add_argument("--device", type=device_arg, default="cpu")
     p.add_argument("--size", type=int, default=20000, help="particles in the block (default 20 000)")
     p.add_argument("--variants", type=variant_arg, nargs="+", default=["delta", "riemann_sigma+test1", "riemann_p+pu"])

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Compile, in parallel threads, the CUDA pair loops that tests/test_neighbours.py's cooperative
+"""Compile, in parallel threads, the CUDA pair loops that tests/unit/test_neighbours.py's cooperative
 and build-option tests launch, so that a short GPU lease spends its time on the tests rather than
 on compiling their kernels one after another (Warp's kernel cache keeps them for pytest).
 

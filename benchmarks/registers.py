@@ -14,8 +14,8 @@ are not counted (the pair loops of one thread per particle use no shared memory)
 With ``--cuobjdump PATH`` (CUDA's disassembler; without a CUDA toolkit, ``pip install
 nvidia-cuda-cuobjdump`` puts one in site-packages/nvidia/cu13/bin) the table also gives the SASS
 instructions of each pass's pair loop: the body of the innermost loop that loads from memory (the
-list walk), counted statically, slow paths of division and square root included (docs/PERFORMANCE.md
-item 18 counts with it).
+list walk), counted statically, slow paths of division and square root included (so an upper bound
+on what runs: the slow paths are rarely taken).
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ def kernel_attributes(kernel, block_dim: int, arch: int, workdir: Path, cuobjdum
 
 def main(argv=None):
     variants = [s if m == "none" else f"{s}+{m}" for s, ms in MUSCL_OPTIONS.items() if s != "plain" for m in ms]
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m benchmarks.registers", description=__doc__.splitlines()[0])
     p.add_argument("--variants", type=variant_arg, nargs="+", default=variants)
     p.add_argument("--lanes", type=int, choices=LANE_OPTIONS, nargs="+", default=[1])
     p.add_argument("--max-registers", type=int, nargs="+", default=[0], help="register caps in 16..255; 0: the compiler's choice")

@@ -52,7 +52,7 @@ def overrides(variant: str, resolution: int, end: float, clamp: str, fast_math: 
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m validation.beam.accuracy", description=__doc__.splitlines()[0])
     p.add_argument("--device", type=device_arg, default="cpu")
     p.add_argument("--resolutions", type=at_least(int, 2, "H/dx"), nargs="+", default=[10])
     p.add_argument("--variants", type=variant_or_all_arg, nargs="+", default=["all"])

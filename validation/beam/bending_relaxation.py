@@ -13,7 +13,7 @@ Compare with c_l/H and with the beam's angular frequency 2 pi / 7.29 ms = 862 1/
     python -m validation.beam.bending_relaxation --rate      # unstressed strip, bending velocity field: stress-rate ratio
 
 Variants are labels scheme[+muscl][:gradient,momentum], e.g. riemann_sigma+test1:quadratic,consistent.
-Numbers and their reading: docs/BENCHMARKS.md section 2.2.
+What the numbers mean: docs/PHYSICS.md (the statically bent strip); current numbers: docs/results.md.
 """
 
 from __future__ import annotations
@@ -149,7 +149,8 @@ def bending_rate(label: str, resolution: int = 6, thickness: float = 0.04, devic
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m validation.beam.bending_relaxation",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--resolution", type=int, default=6)
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS))
     ap.add_argument("--device", default="cpu")

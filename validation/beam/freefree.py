@@ -23,7 +23,7 @@ from warpsph.solver import Solver
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m validation.beam.freefree", description=__doc__.splitlines()[0])
     p.add_argument("--resolution", type=at_least(int, 2, "H/dx"), default=6)
     p.add_argument("--h-over-dx", type=positive(), default=1.5)
     p.add_argument("--scheme", default="delta")

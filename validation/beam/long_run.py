@@ -5,8 +5,8 @@
         --variants delta riemann_p+pu riemann_sigma+test1 --table out/long_run.jsonl \\
         --chart docs/figures/beam_long_run.png
 
-A variant is ``scheme[+muscl][:gradient,momentum]`` (``warpsph.schemes.parse_variant``), run
-with the case settings of ``validation/beam/accuracy.py`` (the quadratic fit at cfl 0.2; ``--integrator`` and
+A variant is ``scheme[+muscl][:gradient,momentum]`` (``warpsph.schemes.base.parse_variant``), run
+with the case settings of ``validation.beam.accuracy`` (the quadratic fit at cfl 0.2; ``--integrator`` and
 ``--midpoint-gradients`` set the stepper, the quadratic fit then at that integrator's limit) for
 ``periods`` thin-plate periods (T = 7.2896 ms). Each finished run appends one row to the
 table: period, the tip-deflection peaks (one per half period, between zero crossings), the
@@ -207,7 +207,7 @@ def chart(rows, out) -> Path:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m validation.beam.long_run", description=__doc__.splitlines()[0])
     p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     p.add_argument("--resolution", type=int, default=10, help="H/dx")
     p.add_argument("--periods", type=float, default=20.0, help="run length in thin-plate periods")

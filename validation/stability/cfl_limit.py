@@ -4,7 +4,7 @@
     python -m validation.stability.cfl_limit --schemes all --resolution 6 --end 0.003 --output out/cfl_limit
 
 Each probe is a beam run with the fixed time step dt = CFL h / c_l (so CFL may exceed the case
-schema's cap of 1), judged healthy or not by the stability detectors (warpsph.stability:
+schema's cap of 1), judged healthy or not by the stability detectors (`warpsph.analysis.stability`:
 non-finite values, kinetic-energy growth, clumping, free-edge noise, amplitude growth). The
 bisection keeps the largest healthy and the smallest failing CFL until they are ``--tol``
 apart and reports both, with the time to failure of the failing run. Rows go to
@@ -85,7 +85,7 @@ def bisect(spec, scheme, muscl, lo, hi, tol, base, log):
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m validation.stability.cfl_limit", description=__doc__.splitlines()[0])
     p.add_argument("--schemes", type=variant_or_all_arg, nargs="+", default=["all"], help="scheme or scheme+muscl labels, or 'all'")
     p.add_argument("--resolution", type=at_least(int, 2, "H/dx"), default=6)
     p.add_argument("--end", type=positive(), default=0.003, help="simulated time per probe run [s]")

@@ -11,7 +11,7 @@ ghost slot (atomic counter) holding its mirror image x_g = x_i - 2 ((x_i - x_S) 
   with the body force f and wall acceleration a_S = 0 (walls move at constant velocity), and
   the pressure from the EOS. The paper prints a minus sign, which makes a ghost below a bottom
   wall lighter than its source; hydrostatics, c0^2 d rho = rho (f - a_S) . dx, makes it heavier
-  (SPEC 5 asks for the hydrostatic-consistent density; tested in tests/test_ghosts.py); under a stress-pressure scheme (Riemann-sigma) ``p_g = p_i``;
+  (SPEC 5 asks for the hydrostatic-consistent density; tested in tests/unit/test_ghosts.py); under a stress-pressure scheme (Riemann-sigma) ``p_g = p_i``;
 * deviatoric stress: at a no-slip wall (the clamp) ``S_g = S_i`` (eq. 51), hence ``sigma_g = sigma_i``
   (eq. 52); at a free-slip wall, a plane of symmetry, the mirror image ``S_g = R S_i R`` (the shear
   stress across the plane changes sign). With eq. 51 there, the half wedge of Riemann-sigma + test1

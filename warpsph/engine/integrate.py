@@ -20,7 +20,7 @@ The integrated variables are the displacement u and the density deviation e = rh
 (Riemann-sigma), whose pressure is integrated from dp/dt.
 The time step is read from a one-element device array so a captured CUDA graph can be
 replayed with a new dt. The update of one particle is a ``@wp.func`` (`advance_func`): the
-stepper calls it from the end of the rates pass (`interactions.py`, fused: the rates never
+stepper calls it from the end of the rates pass (`rates.py`, fused: the rates never
 reach memory); the kernel here applies it to stored rates.
 
 The advance also does the neighbour list's skin test on the state it writes (`neighbours.py`).

@@ -1,8 +1,9 @@
 """How the pair loops are built and launched: threads per particle (lanes), the lane reduction,
 flattened partial sums and the launch of a pair-loop kernel (`LoopBuild`).
 
-The pair-loop kernels themselves are written once, in `renormalisation.py` and `rates.py`, and
-specialised at build time through these helpers and ``wp.static``.
+The pair-loop kernels themselves are written once, in `engine/renormalisation.py` and
+`engine/rates.py`, and specialised at build time through these helpers and ``wp.static``; the
+neighbour list they walk is `engine/neighbours.py`'s.
 """
 
 from __future__ import annotations
@@ -35,8 +36,8 @@ class LoopBuild:
     user). The loops then take a neighbour's material constants to be the particle's own and every
     neighbour to be of its body, and read neither at j: the material index and the dependent load of
     its constants leave each neighbour's chain, and the Riemann solves divide the wave speeds out
-    (docs/PERFORMANCE.md item 23). On the CPU the Solver keeps the general loops: LLVM's code for
-    riemann_sigma+test1's one-material rates pass measured 16 % slower.
+    (`physics.riemann.solve_stress_one`, `solve_pressure_one`). On the CPU the Solver keeps the general
+    loops: LLVM's code for riemann_sigma+test1's one-material rates pass measured 16 % slower.
     """
 
     lanes: int = 1

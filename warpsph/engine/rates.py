@@ -1,7 +1,7 @@
 """The second pair loop: rates of density, velocity and stress for every real particle.
 
 One skeleton for every scheme: the per-pair physics is the scheme's flux ``@wp.func``
-(`schemes.py`), inlined at kernel-build time through ``wp.static``. After the loop the
+(`warpsph/schemes/`), inlined at kernel-build time through ``wp.static``. After the loop the
 stress rates follow from grad U: eq. 30 (computed in the renormalisation pass) for plain,
 delta and Riemann-p, or eq. 45 for Riemann-sigma. Eq. 45, sum_j 2 (U*_ij - U_i) (x) g_ij V_j
 with g_ij = L_i grad W_ij, is evaluated as the renormalised grad U plus sum_j 2 (U*_ij - (U_i +
@@ -211,11 +211,11 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         if wp.static("gs" in gradients):
             si = sigma4(own.p, own.S)
         # the partial sums, packed (`partial_sums`) and added to in place component by component: a sum
-        # assigned inside the loop's branch costs a select per component and neighbour (item 18)
+        # assigned inside the loop's branch costs a select per component and neighbour
         sums = wp.static(pack)(0.0, wp.vec2(), wp.mat22(), 0.0, wp.mat22(), wp.mat22(), wp.vec2(), wp.vec2(), mat42())
         for k in range(t[1], t[2], wp.static(lanes)):
             j = wp.max(index[k, i], 0)  # a listed index, >= 0: max tells the compiler, which drops Warp's
-            # negative-index wrap from every array read at j (docs/PERFORMANCE.md item 18)
+            # negative-index wrap (a test, a mask and an add) from every array read at j
             x_ji = rec[j].x - xi
             r = wp.length(x_ji)
             # within 2h; every listed point has mass (unused ghost slots are never listed: `neighbours.py`,
@@ -223,20 +223,20 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
             # root but costs delta's pass a register (57: 32 warps per multiprocessor instead of 36)
             if r < radius:
                 other = wp.static(read)(j, rec, constants, materials, grads)
-                q = 1.0 / (r * other.rho)  # one reciprocal serves 1 / r and V_j = m_j / rho_j (item 20)
+                q = 1.0 / (r * other.rho)  # one reciprocal serves 1 / r and V_j = m_j / rho_j
                 Vj = constants[j].mass * r * q
                 gW = -F(r, h) * x_ji
                 fl = wp.static(flux)(own, other, x_ji, r, other.rho * q, gW, Vj, prm)
                 face = wp.mat22()  # eq. 45's face term, plus the own grad U (eq. 30) under own_gradient
                 div = float(0.0)  # the own div U, apart, where the consistent continuity needs it
-                Mp = wp.mat22()  # the renormalising pass's sums (see renormalisation.py)
+                Mp = wp.mat22()  # the renormalising pass's sums (as in engine/renormalisation.py)
                 gvp = wp.mat22()
                 grp = wp.vec2()
                 gpp = wp.vec2()
                 gsp = mat42()
                 if wp.static(tensor):
-                    # own body only (see renormalisation.py): a 0/1 factor rather than a branch, whose
-                    # merge would cost a select per component (item 18)
+                    # own body only (engine/renormalisation.py's module docstring): a 0/1 factor rather than a
+                    # branch, whose merge would cost a select per component
                     Vg = Vj * float(other.material == own.material)
                     g = gW
                     if wp.static(not renormalises):

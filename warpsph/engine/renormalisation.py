@@ -24,7 +24,8 @@ Schur complement,
 
 so the pair weight of the gradient becomes S^-1 (grad W_ij - w_ij K q(d_ij)) V_j. On a
 full, symmetric support B = 0, K = 0 and S = M: the interior stencil is unchanged. The pass
-stores S^-1 in ``L`` and K in ``K``, which the consistent momentum sum (`momentum.py`) needs.
+stores S^-1 in ``L`` and K in ``K``, which the consistent momentum sum
+(`schemes/base.pair_weights`, `physics.momentum.consistent_stress_force`) needs.
 Fitted this way: grad U (the strain rate) and, for Riemann-sigma, the stress gradients (its
 MUSCL slopes: the stress of a bent beam is quadratic across and along it, sigma_xy = tau (1 -
 4 eta^2/H^2), sigma_xx ~ x eta, and a linear-fit slope at a free face leaves a reconstructed
@@ -139,7 +140,7 @@ def gradient_kernel(need_rho: bool, need_p: bool, sigma_rows: tuple, quadratic: 
                     dim: int = 2):
     """Kernel factory: L_i (and K_i), grad U (always) and the gradients selected at build time.
 
-    ``build.lanes`` > 1 builds the cooperative form (`neighbours.launch_pairs`): that many threads
+    ``build.lanes`` > 1 builds the cooperative form (`loops.launch_pairs`): that many threads
     of a block share one particle's list and their partial sums are reduced as tiles.
 
     With ``quadratic`` grad U (the strain rate, eq. 30) and the stress gradient (Riemann-sigma's
@@ -172,13 +173,13 @@ def gradient_kernel(need_rho: bool, need_p: bool, sigma_rows: tuple, quadratic: 
             material_i = constants[i].material
         radius2 = radius * radius
         # the partial sums, packed (`partial_sums`) and added to in place component by component: a sum
-        # assigned inside the loop's branch costs a select per component and neighbour (item 18)
+        # assigned inside the loop's branch costs a select per component and neighbour
         gr0, gp0, gs0, B0, Q0, gv20, gs20 = wp.static(zeros)()
         sums = wp.static(pack)(wp.mat22(), wp.mat22(), gr0, gp0, gs0, B0, Q0, gv20, gs20)
         si = sigma4(p_i, rec[i].S)
         for k in range(t[1], t[2], wp.static(lanes)):
             j = wp.max(index[k, i], 0)  # a listed index, >= 0: max tells the compiler, which drops Warp's
-            # negative-index wrap from every array read at j (docs/PERFORMANCE.md item 18)
+            # negative-index wrap (a test, a mask and an add) from every array read at j
             d = rec[j].x - xi
             r2 = wp.dot(d, d)
             # within 2h (on r^2: no square root for the skin's points) and of the own body; every listed

@@ -1,6 +1,8 @@
-"""Renormalised gradients (eq. 19-20) and the quadratic fit's pair weights, as ``@wp.func``:
-the per-pair algebra that the renormalisation pass (`engine/renormalisation.py`) sums and the
-consistent momentum sums (`schemes/`) reuse. The fit itself is described in
+"""Renormalised gradients (eq. 19-20) and the quadratic fit's pair weights, as ``@wp.func``: the
+monomials q(d) of the quadratic fit, the pair weight of a renormalised gradient (`gradient_weight`,
+`own_weight`), the guarded inverse of M (eigenvalues clamped from below) and its floors. This is
+the per-pair algebra that the pair loops (`engine/renormalisation.py`, `engine/rates.py`) sum and
+the consistent momentum sums (`schemes/base.pair_weights`) reuse; the fit itself is described in
 `engine/renormalisation.py`.
 """
 
@@ -59,6 +61,8 @@ def own_weight(quadratic: bool):
 
 @wp.func
 def guarded_inverse(M: wp.mat22, floor: float) -> wp.mat22:
+    """M^-1 of a symmetric 2x2 M through its eigen-decomposition, the eigenvalues clamped from below
+    at ``floor``: finite where a truncated support leaves M near rank-deficient (`engine/renormalisation.py`)."""
     a = M[0, 0]
     b = 0.5 * (M[0, 1] + M[1, 0])
     d = M[1, 1]

@@ -2,8 +2,8 @@
 
 Divisions by the particle's own rho_i (and by r^2) are written as products with 1 / rho_i (1 / r^2):
 rho_i is the same for every neighbour, so the compiler computes its reciprocal once, outside the
-pair loop (docs/PERFORMANCE.md item 18); 1 / r comes from the pair loop, whose one reciprocal per
-pair serves it and V_j = m_j / rho_j (item 20)."""
+pair loop; 1 / r comes from the pair loop, whose one reciprocal per pair serves it and
+V_j = m_j / rho_j (`engine.rates.rates_kernel`)."""
 
 from __future__ import annotations
 

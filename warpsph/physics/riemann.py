@@ -63,7 +63,8 @@ def solve_stress(e: wp.vec2, vL: wp.vec2, sigL: wp.mat22, ZlL: float, ZtL: float
     tL = sigL * e
     tR = sigR * e
     # u*, s* and the shear traction: the module docstring's formulas, one reciprocal 1 / (Zl Zt) serving both
-    # impedance sums (docs/PERFORMANCE.md item 20); where Zt = 0 (fluid against fluid) the shear traction is
+    # impedance sums (a division costs about 8 issued instructions, a product one; Zl Zt, about 5e15 for
+    # steel, is far from float32's overflow); where Zt = 0 (fluid against fluid) the shear traction is
     # the mean and 1 takes Zt's place in the product
     Zl = ZlL + ZlR
     Zt = ZtL + ZtR
@@ -127,7 +128,7 @@ def muscl_pair(phi_i: float, s_i: float, phi_j: float, s_j: float) -> wp.vec2:
 
     minmod(a, b) of eq. 48, max(0, min(a, b)) + min(0, max(a, b)), is a clamped to the interval between
     0 and b, and the two sides share that interval (b changes sign), so the pair takes 6 min/max for
-    the paper's 8 (same values; `tests/test_riemann.py`, docs/PERFORMANCE.md item 19)."""
+    the paper's 8 (same values: min and max are exact; `tests/unit/test_riemann.py`)."""
     b = phi_j - phi_i
     lo = wp.min(0.0, b)
     hi = wp.max(0.0, b)

@@ -34,8 +34,8 @@ def smoothing_funcs(dim: int):
     three = dim == 3
 
     # The powers of 1/h are products of the reciprocal, not wp.pow: h is the same for every pair, so the
-    # compiler hoists 1/h and its products out of a pair loop, but not the branches of a pow
-    # (docs/PERFORMANCE.md item 18).
+    # compiler hoists 1/h and its products out of a pair loop, but not the branches of a pow (a call with
+    # special cases, about 60 instructions and a division per listed neighbour in the SASS).
     @wp.func
     def W(r: float, h: float) -> float:
         ih = 1.0 / h

@@ -6,7 +6,7 @@ Omega about z has ``grad U = [[0, -Omega], [Omega, 0]]`` and a stress that turns
 material obeys ``d sigma/dt = w sigma - sigma w`` with ``w = (grad U - grad U^T)/2``.
 The paper's eq. 10 writes ``J = A w - w A``, which is the same rate for the transposed
 gradient convention; we use ``J(A) = w A - A w`` with ours, and the rigid-rotation test
-(`tests/test_stress.py`) checks that the stress co-rotates with the body.
+(`tests/unit/test_stress.py`) checks that the stress co-rotates with the body.
 
 Plane strain: eps_zz = 0 and w has only the xy component, so the out-of-plane deviatoric
 stress follows from tr S = 0, S_zz = -(S_xx + S_yy), and needs no storage.

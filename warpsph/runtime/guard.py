@@ -97,7 +97,7 @@ class Guard:
     """Device-side health checks of a run (see the module docstring).
 
     Args:
-        model: the :class:`~warpsph.model.Model` whose real particles are checked.
+        model: the :class:`~warpsph.sim.model.Model` whose real particles are checked.
         bounds: ``(lo, hi)`` corners of the neighbour-grid box [m].
         cell: neighbour-grid cell width, the support radius 2h [m].
         max_energy_growth: kinetic-energy factor that stops the run; 0 disables the check.

@@ -19,7 +19,7 @@ Contract (other tools rely on it):
   and attribute ``time``; particles in the scene's numbering, whatever the solver's storage order;
 * ``/storage_order`` (n,): the scene number of the particle in each storage slot of the solver
   (``solver.particle_order``), for memory-locality studies (``benchmarks/locality.py``);
-* ``/checkpoint/a``, ``/checkpoint/b``: restart data, see :mod:`warpsph.checkpoint`.
+* ``/checkpoint/a``, ``/checkpoint/b``: restart data, see :mod:`warpsph.runtime.checkpoint`.
 
 Crash safety: the file is flushed after every write (snapshot, probe rows, checkpoint,
 attributes). Probe series are chunked datasets that grow by appending (never deleted and

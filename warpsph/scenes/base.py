@@ -1,8 +1,8 @@
-"""Scene builders: from a validated case to particles, boundaries and probes.
-
-A scene states only what its physics needs: the beam creates no fluid, and with the
-default particle clamp no ghosts either; the wedge (`wedge.py`) models half the symmetric
-scene behind a mirror and only the water its probes can hear.
+"""What every scene builder returns and shares: `Scene` (the model, initial velocities, probes and
+bounds of a built case), `SceneType` (a scene's case schema, consistency check, builder and acoustic
+estimate), `Probe` (a weighted sum over particles that the run records), the ``STRAIN_ENERGY`` probe,
+and the [material] keys of a scene with one elastic solid (`solid_material_keys`, `beam_material`).
+The builders themselves are `beam`, `rings` and `wedge`; the registry is `warpsph.scenes.SCENES`.
 """
 
 from __future__ import annotations
@@ -18,8 +18,11 @@ from warpsph.sim.model import Material, Model
 
 @dataclass
 class Probe:
+    """A recorded value ``sum_k weights[k] q(particle indices[k])`` of a per-particle quantity q; the
+    run evaluates it on the device (`warpsph.runtime.probes`, whose docstring lists the quantities)."""
+
     name: str
-    quantity: str  # see the module docstring
+    quantity: str  # displacement, displacement_along, stress, pressure, kinetic_energy, strain_energy, fluid_pressure
     indices: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     weights: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
     component: tuple = ()
@@ -37,6 +40,8 @@ STRAIN_ENERGY = Probe("strain_energy", "strain_energy", unit="J / m",
 
 @dataclass
 class Scene:
+    """A built case: the model, the real particles' initial velocities, the probes and the domain bounds."""
+
     model: Model
     velocity: np.ndarray  # initial velocity of the real particles (n_real, 2)
     probes: list
@@ -57,6 +62,9 @@ class Scene:
 
 @dataclass(frozen=True)
 class SceneType:
+    """A scene as the case validation and the runner see it: its case keys, its check of the validated data
+    (a list of problems), its builder ``(case, device) -> Scene`` and, optionally, its acoustic estimate."""
+
     schema: dict
     check: Callable[[dict], list]
     build: Callable
@@ -74,6 +82,7 @@ def solid_material_keys():
 
 
 def beam_material(case) -> Material:
+    """The elastic solid of the case's [material] section (`solid_material_keys`)."""
     m = case.data["material"]
     return Material("solid", m["density"], m["youngs_modulus"], m["poisson_ratio"])
 

@@ -1,4 +1,5 @@
-"""The vibrating cantilever (SPEC 7.1, paper section IV.A)."""
+"""The vibrating cantilever (SPEC 7.1, paper section IV.A): its case keys, check, builder and acoustic estimate;
+the thin-plate reference is `warpsph.references.beam_theory`."""
 
 from __future__ import annotations
 

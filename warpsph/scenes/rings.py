@@ -1,4 +1,5 @@
-"""Colliding rubber rings (Gray, Monaghan & Swift 2001): the tensile-instability test."""
+"""Colliding rubber rings (Gray, Monaghan & Swift 2001): the tensile-instability test; its case keys, check and
+builder."""
 
 from __future__ import annotations
 

@@ -21,7 +21,7 @@ the first pressure wave leaves the keel at the start with speed c0, and its refl
 block's edges must not reach the wetted side (|x| <= L) before T. The far side at X therefore
 needs X + (X - L) >= c0 T and the bottom at depth D needs 2 D >= c0 T; c0 T gets a 10 % margin
 and both 2h more (the kernel). A rigid wall or a larger block changes nothing the probes record
-(docs/BENCHMARKS.md shows it on a run).
+(compared on a run).
 
 Probes: ``keel_pressure`` and ``pressure_x045``, the kernel-weighted average pressure of the
 fluid within 2h of the point of the wetted face at x = 0 and x = 0.45 m (a point moving with the

@@ -1,16 +1,19 @@
-"""The interchangeable pair interactions: one ``@wp.func`` flux per scheme x MUSCL option.
+"""What every scheme shares: the `Scheme` record, the option tables (`MUSCL_OPTIONS`,
+`GRADIENT_OPTIONS`, `MOMENTUM_OPTIONS`, the quadratic fit's CFL limits), the variant labels
+(`parse_variant`, `variant_label`), the option check (`scheme_problems`) and the pair weights of the
+consistent sums (`pair_weights`).
 
 Every flux has the signature ``(a: Particle, b: Particle, x_ji, r, inv_r, gW, Vj, prm: PairParams) ->
 PairFlux`` for particle a = i and its neighbour b = j, with ``gW = grad_i W_ij``,
 ``x_ji = x_j - x_i`` and ``inv_r = 1 / r``; the scheme's ``reader`` (`fields.particle_reader`) loads exactly the fields
 its flux uses, once for i before the pair loop and once per neighbour within 2h. The pair loop
-(`interactions.py`) is written once and calls the selected flux through ``wp.static``, so
+(`engine/rates.py`) is written once and calls the selected flux through ``wp.static``, so
 the choice is made when the kernel is built, never per pair at run time.
 
-schemes:  plain          central SPH, no stabilisation (to show what the others cure)
-          delta          delta-SPH for solids (eq. 16-21)
-          riemann_p      Riemann-p (eq. 22-30), MUSCL "none" | "pu"
-          riemann_sigma  Riemann-sigma (eq. 31-45), MUSCL "none" | "test1" | "test2"
+schemes:  plain          central SPH, no stabilisation (to show what the others cure)  `central`
+          delta          delta-SPH for solids (eq. 16-21)                              `central`
+          riemann_p      Riemann-p (eq. 22-30), MUSCL "none" | "pu"                    `riemann_p`
+          riemann_sigma  Riemann-sigma (eq. 31-45), MUSCL "none" | "test1" | "test2"   `riemann_sigma`
 """
 
 from __future__ import annotations
@@ -35,13 +38,32 @@ QUADRATIC_SCHEMES = ("plain", "delta", "riemann_p", "riemann_sigma")
 QUADRATIC_MAX_CFL = 0.2  #: measured stability limit of the quadratic fit with the midpoint stepper
 #: the quadratic fit's with the extrapolated integrator (solver.integrator): delta [quadratic, consistent] on the
 #: beam (H/dx = 6, ghost clamp, 3 ms) runs at 0.12 and blows up at 0.15; at H/dx = 10, CFL 0.2, both it and
-#: riemann_sigma+test1 [quadratic, consistent] blow up within 150 steps (docs/PERFORMANCE.md item 24)
+#: riemann_sigma+test1 [quadratic, consistent] blow up within 150 steps
 QUADRATIC_MAX_CFL_EXTRAPOLATED = 0.1
 
 
 def quadratic_max_cfl(integrator: str) -> float:
     """The largest Courant number the quadratic fit is run at with ``integrator`` (solver.integrator)."""
     return QUADRATIC_MAX_CFL_EXTRAPOLATED if integrator == "extrapolated" else QUADRATIC_MAX_CFL
+
+
+def scheme_problems(name: str, muscl: str = "none", gradient: str = "linear", momentum: str = "paper") -> list:
+    """Every reason the scheme options do not combine, one line each, worded with the case keys
+    (`get_scheme` raises them, the case check lists them)."""
+    if name not in MUSCL_OPTIONS:
+        return [f"solver.scheme = {name!r} is unknown; choose one of {', '.join(MUSCL_OPTIONS)}"]
+    problems = []
+    if muscl not in MUSCL_OPTIONS[name]:
+        problems.append(f"solver.muscl = {muscl!r} is not available for scheme {name!r}; "
+                        f"choose one of {', '.join(MUSCL_OPTIONS[name])}")
+    if gradient not in GRADIENT_OPTIONS:
+        problems.append(f"solver.gradient = {gradient!r} is unknown; choose one of {', '.join(GRADIENT_OPTIONS)}")
+    elif gradient == "quadratic" and name not in QUADRATIC_SCHEMES:
+        problems.append(f"solver.gradient = 'quadratic' is available for scheme {' or '.join(QUADRATIC_SCHEMES)} "
+                        "only (docs/PHYSICS.md)")
+    if momentum not in MOMENTUM_OPTIONS:
+        problems.append(f"solver.momentum = {momentum!r} is unknown; choose one of {', '.join(MOMENTUM_OPTIONS)}")
+    return problems
 
 
 def parse_variant(label: str):
@@ -77,12 +99,12 @@ class Scheme:
 
     def flux(self, one_material: bool = False):
         """wp.func (a, b, x_ji, r, inv_r, gW, Vj, prm) -> PairFlux (module docstring; ``one_material``: see
-        `neighbours.LoopBuild`)."""
+        `engine.loops.LoopBuild`)."""
         return self.make_flux(one_material)
 
     def reader(self, one_material: bool = False):
         """wp.func (k, rec, constants, materials, grads) -> Particle: what ``flux`` reads
-        (`fields.particle_reader`; ``one_material``: see `neighbours.LoopBuild`)."""
+        (`fields.particle_reader`; ``one_material``: see `engine.loops.LoopBuild`)."""
         return particle_reader(self.record, one_material)
 
     @property
@@ -111,7 +133,7 @@ def pair_weights(quadratic: bool):
     """``weights(a, b, x_ji, r, gW, prm)`` -> rows g_ij and g_ji, the pair weights of the renormalised
     gradients of particles a = i and b = j (the quadratic fit's K terms only when it is selected).
 
-    Gradients are taken over a particle's own material (renormalisation.py), so the consistent
+    Gradients are taken over a particle's own material (`engine/renormalisation.py`), so the consistent
     sums apply to pairs of one material; the fluxes keep the paper's sums for mixed pairs."""
 
     weight = own_weight(quadratic)

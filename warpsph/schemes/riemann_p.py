@@ -16,7 +16,7 @@ from warpsph.sim.fields import PairFlux, PairParams, Particle
 
 @functools.cache
 def riemann_p_flux(muscl: str, consistent: bool, quadratic: bool, one_material: bool = False):
-    """The Riemann-p flux; ``one_material`` (`neighbours.LoopBuild`): the interface state of one material
+    """The Riemann-p flux; ``one_material`` (`engine.loops.LoopBuild`): the interface state of one material
     (`riemann.solve_pressure_one`)."""
     weights = pair_weights(quadratic)
 

@@ -17,9 +17,9 @@ from warpsph.sim.fields import PairFlux, PairParams, Particle
 
 @functools.cache
 def riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool, one_material: bool = False):
-    """The Riemann-sigma flux; ``one_material`` (`neighbours.LoopBuild`): the interface state of one
-    material (`riemann.solve_stress_one`), whose wave speeds divide out (10 registers fewer in
-    riemann_sigma+test1's rates pass: docs/PERFORMANCE.md item 23).
+    """The Riemann-sigma flux; ``one_material`` (`engine.loops.LoopBuild`): the interface state of one
+    material (`riemann.solve_stress_one`), whose wave speeds divide out (on sm_90, 10 registers fewer in
+    riemann_sigma+test1's rates pass).
 
     A pair of a fluid and a solid (not in the paper, which says only that a fluid has sigma = -p I): both
     sides of its Riemann problem take the fluid's stress, so the pair is solved as the fluid against a
@@ -28,7 +28,7 @@ def riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool, one_materi
     solid's own stress does not cross the interface. Pairs are oblique to the interface, and e . sigma . e
     of the solid side would carry the plate's in-plane (bending) stress, which traction continuity
     (sigma n = -p n) does not transmit, into the fluid as pressure: on the wedge that pulled the keel
-    pressure to a third of Wagner's at H/dx = 10 (docs/BENCHMARKS.md section 5)."""
+    pressure to a third of Wagner's at H/dx = 10."""
     weights = pair_weights(quadratic)
 
     test1 = muscl == "test1"

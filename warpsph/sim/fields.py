@@ -26,7 +26,7 @@ class GradientRecord:
     `NEIGHBOUR_GRADIENTS` in its order), interleaved in one Warp struct per particle (``dtype``;
     `Scratch.record`; the arrays of `Fields` are strided views of it). A neighbour's gradients then
     cost one address computation, not one per array, and the pair loop loads the fields it reads,
-    field by field, as it does the state's `Record` (docs/PERFORMANCE.md item 22)."""
+    field by field, as it does the state's `Record`."""
 
     names: tuple = ()
 
@@ -104,13 +104,13 @@ def particle_reader(record: GradientRecord = GradientRecord(), one_material: boo
     """``read(k, rec, constants, materials, grads) -> Particle``: the state (from the records), the material
     index (from the constants), the material's constants and the renormalisation outputs that ``record``
     holds, from ``grads`` (`Scratch.record`, one ``record.dtype`` per particle). ``one_material`` (the model
-    has one, `neighbours.LoopBuild`): material 0 and its constants, read at no particle's index.
+    has one, `engine.loops.LoopBuild`): material 0 and its constants, read at no particle's index.
 
-    It takes the arrays, not the `Fields` struct: the pair loops (`interactions.rates_kernel`,
-    `renormalisation.gradient_kernel`) unpack the struct's arrays into locals once, before their
+    It takes the arrays, not the `Fields` struct: the pair loops (`engine.rates.rates_kernel`,
+    `engine.renormalisation.gradient_kernel`) unpack the struct's arrays into locals once, before their
     loop, because reading a struct parameter's arrays inside the loop, or passing the struct to a
     function there, keeps far more registers live on CUDA (a test loop over eight arrays: 94
-    registers per thread against 56; docs/PERFORMANCE.md item 11)."""
+    registers per thread against 56)."""
     has = {name: name in record.names for name, _, _ in NEIGHBOUR_GRADIENTS}
 
     @wp.func
@@ -125,7 +125,7 @@ def particle_reader(record: GradientRecord = GradientRecord(), one_material: boo
             q.props = materials[0]
         else:
             q.material = constants[k].material
-            q.props = materials[wp.max(q.material, 0)]  # an index >= 0: no negative-index wrap (item 18)
+            q.props = materials[wp.max(q.material, 0)]  # an index >= 0: no negative-index wrap
         if wp.static(has["L"]):
             q.L = grads[k].L
         if wp.static(has["K"]):

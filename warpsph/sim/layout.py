@@ -33,7 +33,8 @@ def morton_order(x: np.ndarray, spacing: float) -> np.ndarray:
     A lattice stored column by column hands a warp of 32 consecutive particles a 1 x 32 strip,
     whose neighbours within 2h come from about 7 columns; along the Z curve the same warp holds
     a compact patch, with about half as many distinct neighbours in a large block. Measured, it
-    is slower all the same, on the CPU and on the GPU (docs/PERFORMANCE.md, item 7)."""
+    is slower all the same, on the CPU and on the GPU (an H100), so the default stays the scene's
+    order (``solver.particle_order``)."""
     x = np.asarray(x, np.float64)
     if len(x) == 0:
         return np.zeros(0, np.int64)

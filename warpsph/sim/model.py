@@ -138,7 +138,7 @@ class Model:
         material: ``wp.array(int32)``, index into ``materials``, shape (n_total,).
         constants: the same storage as mass and material, one `Constants` per particle: the pair
             loops read a neighbour's mass and material through one address (``mass`` and ``material``
-            are strided views of it; docs/PERFORMANCE.md item 22).
+            are strided views of it).
         kind: ``wp.array(int32)``, FREE / PRESCRIBED / GHOST, shape (n_total,).
         x0: ``wp.array(vec2)`` reference (initial) positions [m], shape (n_real,).
         v_prescribed: ``wp.array(vec2)`` velocity of PRESCRIBED particles [m/s], shape (n_real,).
@@ -258,7 +258,7 @@ class Constants:
 class Record:
     """One particle's state as a pair loop reads it of a neighbour: `State.record`'s 40 bytes, field by
     field (`State.RECORD`). Read through `State.rec`, the fields of particle j share one address
-    computation instead of one per array (docs/PERFORMANCE.md item 18)."""
+    computation instead of one per array."""
 
     x: wp.vec2
     v: wp.vec2
@@ -289,7 +289,7 @@ class State:
     Layout: the fields a pair loop reads of a neighbour (x, v, rho, p, S) are interleaved in one
     40-byte record per particle (``record``; x, v, rho, p, S at byte offsets 0, 8, 16, 20, 24),
     and the attributes are strided views of it. A neighbour's state then comes in two or three
-    cache sectors instead of five, one per array (docs/PERFORMANCE.md). ``u`` and ``e``, which
+    cache sectors instead of five, one per array. ``u`` and ``e``, which
     only the particle's own advance reads, are separate arrays.
     """
 
