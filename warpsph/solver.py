@@ -18,29 +18,30 @@ evaluation.
 the midpoint evaluation runs no renormalisation pass and reuses the step start's L, K and the
 neighbour-side gradients (grad rho of the delta term, the MUSCL slopes), while its rates pass sums
 the particle's own grad U (eq. 30, and eq. 45 whole for Riemann-sigma) from the midpoint's
-velocities and positions (`interactions.rates_kernel`, ``own_gradient``). The lagged terms are the
+velocities and positions (`rates.rates_kernel`, ``own_gradient``). The lagged terms are the
 stabilisation's (and L, which moves with the strain), so the step stays consistent but is first
-order in dt in them; docs/PERFORMANCE.md item 16 has its speed and its beam accuracy.
+order in dt in them; docs/results.md has its beam accuracy ('Steppers') and its speed ('Block, NVIDIA H100').
 
 ``integrator = "extrapolated"`` (default "midpoint") evaluates the rates once a step instead of
 twice: the step's midpoint is extrapolated from the last two states (`integrate.py`). The advance
 that ends a step writes the next step's midpoint (into ``mid`` and ``mid_next`` by turns: the rates
 pass reads the one it does not write) and tests the list's skin there, where the list is rebuilt
 when due. Each ``advance`` call starts with one midpoint step (the history is the call's own, so a
-state the host wrote between calls, or a resumed run, starts afresh); docs/PERFORMANCE.md item 24
-has its speed, stability and accuracy.
+state the host wrote between calls, or a resumed run, starts afresh); docs/results.md has its
+accuracy ('Steppers'), speed ('Block, NVIDIA H100') and stability ('Largest stable CFL').
 
 ``midpoint_gradients = "previous_step"`` (extrapolated integrator, linear fit) makes the
 rates pass the step's only pair loop: it sums M beside the rates and applies L_i after the loop to the
 particle's own grad U (eq. 30) and eq. 45's face term, so these are the midpoint's own, while the
 gradients the flux reads (the MUSCL slopes and delta's grad rho, of the particle and its neighbours)
-are those the previous step's pass wrote (and, under the consistent momentum, the L of its pair weights); it writes the midpoint's own for the next step (`interactions.rates_kernel`,
+are those the previous step's pass wrote (and, under the consistent momentum, the L of its pair weights); it writes the midpoint's own for the next step (`rates.rates_kernel`,
 ``renormalises``; ``scratch`` and ``scratch_next`` by turns).
 
 The schemes whose flux reads no gradient at all (plain, riemann_p and riemann_sigma without MUSCL,
 under the linear fit and the paper's momentum) take that pass at every evaluation, with either
 integrator and nothing lagged (``Solver.single_pass``): two pair loops a midpoint step instead of four,
-one an extrapolated step. docs/PERFORMANCE.md item 25 has the speed and the accuracy of both.
+one an extrapolated step. docs/results.md has the accuracy ('Steppers') and the speed ('Block, NVIDIA H100')
+of both.
 """
 
 from __future__ import annotations
@@ -99,7 +100,7 @@ MIDPOINT_GRADIENTS = ("fresh", "step_start", "previous_step")
 INTEGRATORS = ("midpoint", "extrapolated")  #: two evaluations of the rates a step, or one (module docstring)
 
 #: ``lanes=None`` on CUDA: (below this many real particles, lanes per particle), the first that applies;
-#: one thread each above the last. Measured on an H100 (docs/PERFORMANCE.md item 9), delta and
+#: one thread each above the last. Measured on an H100 (2026-12-15), delta and
 #: riemann_sigma+test1: best 8 (16 for delta) at 5 060 particles, 4 at 20 120, 2 at 50 000, 1 at
 #: 200 000 and 1 M; the bounds between are placed, not measured.
 LANES_BY_SIZE = ((10_000, 8), (32_768, 4), (100_000, 2))
@@ -149,7 +150,8 @@ def default_lanes(device, n_real: int) -> int:
 
 def one_material_loops(n_materials: int, is_cuda: bool) -> bool:
     """Whether a Solver builds the pair loops of one material (`LoopBuild.one_material`): on CUDA, for a
-    model of a single material; the CPU keeps the general loops (docs/PERFORMANCE.md item 23)."""
+    model of a single material; the CPU keeps the general loops, with which riemann_sigma+test1's rates pass
+    measured faster there (the one-material pass took 16 % longer)."""
     return n_materials == 1 and is_cuda
 
 
@@ -206,7 +208,7 @@ class Solver:
             lanes = default_lanes(d, model.n_real)
         #: how the pair loops are built: lanes (threads per particle), fast math, register cap (ValueError if
         #: bad), and on CUDA whether the model has one material (the loops then read no material at j; on the
-        #: CPU they measured slower for riemann_sigma+test1: docs/PERFORMANCE.md item 23)
+        #: CPU they measured slower for riemann_sigma+test1: see one_material_loops)
         self.build = LoopBuild(int(lanes), bool(fast_math), max_registers,
                                one_material_loops(len(model.material_list), d.is_cuda))
         if not d.is_cuda and not wp.config.enable_cpu_blocks:  # a CPU block is one thread: it would do every lane's work
@@ -239,11 +241,10 @@ class Solver:
 
     @property
     def single_pass(self) -> bool:
-        """Whether every evaluation is the rates pass alone, which renormalises (`interactions.rates_kernel`,
+        """Whether every evaluation is the rates pass alone, which renormalises (`rates.rates_kernel`,
         ``renormalises``): the scheme's flux reads no gradient (plain, riemann_p and riemann_sigma without
         MUSCL, under the linear fit and the paper's momentum), so the pass sums what the renormalisation
-        pass would give it, with nothing lagged, and the step runs half the pair loops
-        (docs/PERFORMANCE.md item 25)."""
+        pass would give it, with nothing lagged, and the step runs half the pair loops."""
         return single_pass(self.scheme)
 
     @property
@@ -258,7 +259,7 @@ class Solver:
 
     @property
     def lanes(self) -> int:
-        """Threads per particle in the pair loops (`neighbours.launch_pairs`)."""
+        """Threads per particle in the pair loops (`loops.launch_pairs`)."""
         return self.build.lanes
 
     def _rebuild(self, state: State, allocate: bool = False, serves_midpoint: bool = True):

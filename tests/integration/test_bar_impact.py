@@ -44,7 +44,7 @@ def _impact(device, scheme, muscl, momentum, t_over_crossing=0.5):
 @pytest.mark.parametrize("scheme,muscl,momentum", VARIANTS)
 def test_bar_impact_gives_the_exact_interface_state(device, scheme, muscl, momentum):
     """Measured on the CPU, plateau sigma_xx / sigma*: delta 1.018, riemann_p 0.992, + pu 1.008,
-    riemann_sigma 0.975, + test1 and test2 1.004, consistent sums alike (docs/BENCHMARKS.md 2.1).
+    riemann_sigma 0.975, + test1 and test2 1.004, consistent sums alike (docs/results.md, 'Elastic bar impact (waves)').
     Flipping the sign of the impedance term of the Riemann traction fails every Riemann variant."""
     x0, v, sig, t, h = _impact(device, scheme, muscl, momentum)
     lam, G = STEEL.lame

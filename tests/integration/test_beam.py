@@ -28,7 +28,7 @@ def test_delta_beam_oscillates_near_thin_plate_period(tmp_path, device):
     case, res, out = _run(tmp_path, device)
     assert res.status == "ok"
     m = report(out)
-    # Measured at H/dx = 6: +26 % (first-order boundary error ~0.9 h/H, see docs/BENCHMARKS.md).
+    # Measured at H/dx = 6: +26 % (first-order boundary error ~0.9 h/H; docs/results.md, 'Paper formulation').
     # The bound catches a wrong stiffness (half the shear modulus gives > +35 %) or a dead beam.
     assert m["crossings"] >= 2
     assert 0.0 < m["period_error"] < 0.30
@@ -48,12 +48,12 @@ def test_delta_beam_oscillates_near_thin_plate_period(tmp_path, device):
 
 @pytest.mark.parametrize("scheme,muscl", [("delta", "none"), ("riemann_p", "pu"), ("riemann_sigma", "test1")])
 def test_consistent_quadratic_beam_within_three_percent(tmp_path, device, scheme, muscl):
-    """The quadratic gradient fit with the energy-consistent sums and the ghost clamp
-    (docs/PHYSICS.md). Measured at H/dx = 6 (CPU): delta +1.89 %, riemann_p+pu +1.10 %,
-    riemann_sigma+test1 +1.62 %, against +21 % for the paper's sums with the same clamp and +6.6 %
-    with the particle clamp; the 3 % bound fails for either. For riemann_sigma+test1 it also fails
-    with eq. 45's correction weighted by S^-1 grad W instead of the fit's pair weight (the run blows
-    up) or with linear-fit MUSCL stress slopes (-6.9 %), docs/BENCHMARKS.md section 1.2."""
+    """The quadratic gradient fit with the energy-consistent sums and the ghost clamp (docs/PHYSICS.md).
+    Measured at H/dx = 6 (CPU; docs/results.md, 'Accurate formulation'): delta +1.89 %, riemann_p+pu
+    +1.10 %, riemann_sigma+test1 +1.62 %, against +21 % for the paper's sums with the same clamp and +6.6 %
+    with the particle clamp; the 3 % bound fails for either. For riemann_sigma+test1 it also fails with eq. 45's
+    correction weighted by S^-1 grad W instead of the fit's pair weight (the run blows up) or with
+    linear-fit MUSCL stress slopes (-6.9 %)."""
     case, res, out = _run(tmp_path, device, **{"solver.scheme": scheme, "solver.muscl": muscl,
                                                "solver.gradient": "quadratic", "solver.momentum": "consistent",
                                                "solver.cfl": 0.2, "geometry.clamp": "ghosts", "time.end": 0.0095})
@@ -66,9 +66,10 @@ def test_consistent_quadratic_beam_within_three_percent(tmp_path, device, scheme
 
 
 def test_step_start_midpoint_beam_within_three_percent(tmp_path, device):
-    """The case key ``solver.midpoint_gradients = "step_start"`` end to end (docs/PERFORMANCE.md
-    item 16) on the most accurate settings: riemann_sigma+test1 [quadratic, consistent], ghost
-    clamp. Measured (CPU): +1.66 % against +1.62 % for the fresh stepper, whose bound this is."""
+    """The case key ``solver.midpoint_gradients = "step_start"`` end to end (the midpoint without its
+    renormalisation pass; docs/results.md, 'Steppers') on the most accurate settings: riemann_sigma+test1
+    [quadratic, consistent], ghost clamp. Measured (CPU): +1.66 % against +1.62 % for the fresh stepper,
+    whose bound this is."""
     case, res, out = _run(tmp_path, device, **{"solver.scheme": "riemann_sigma", "solver.muscl": "test1",
                                                "solver.gradient": "quadratic", "solver.momentum": "consistent",
                                                "solver.cfl": 0.2, "geometry.clamp": "ghosts", "time.end": 0.0095,
@@ -81,7 +82,7 @@ def test_step_start_midpoint_beam_within_three_percent(tmp_path, device):
 
 
 def test_extrapolated_integrator_beam_follows_the_midpoint_one(tmp_path, device):
-    """The case key ``solver.integrator = "extrapolated"`` end to end (docs/PERFORMANCE.md item 24):
+    """The case key ``solver.integrator = "extrapolated"`` end to end (docs/results.md, 'Steppers'):
     riemann_sigma+test1 at H/dx = 6 over one period, against the same run with the midpoint integrator
     (second order both, so they agree far below the discretisation error): the tip deflection to 5e-4
     of its amplitude (measured 1.0e-4 here, 1.3e-5 at H/dx = 10), the root moment to 1 % of its peak
@@ -175,7 +176,7 @@ def test_muscl_riemann_beams_oscillate(tmp_path, device, scheme, muscl, min_rati
 def test_first_order_riemann_beams_are_stable(tmp_path, device, scheme):
     """Without MUSCL (Parshikov-Medin's original first order) the runs stay finite and gain no
     energy, and the tip first moves with the initial velocity. Their accuracy is poor and is
-    recorded in docs/BENCHMARKS.md (Riemann-p: period about +110 % at H/dx = 6; Riemann-sigma:
+    recorded in docs/results.md, 'Paper formulation' (Riemann-p: period about +110 % at H/dx = 6; Riemann-sigma:
     creeps to a permanent deflection) rather than asserted here."""
     case, res, out = _run(tmp_path, device, **{"solver.scheme": scheme, "time.end": 0.008})
     assert res.status == "ok"

@@ -1,6 +1,6 @@
 """``midpoint_gradients = "step_start"``: the midpoint evaluation reuses the step start's
 renormalisation (L, K and the neighbour-side gradients) and its rates pass sums the particle's own
-grad U itself (`interactions.rates_kernel`, ``own_gradient``)."""
+grad U itself (`rates.rates_kernel`, ``own_gradient``)."""
 
 import numpy as np
 import pytest
@@ -100,7 +100,7 @@ def test_step_start_gradients_converge_to_the_fresh_step(device, variant):
 @pytest.mark.parametrize("lanes", [4, 32])
 def test_own_gradient_with_lanes_gives_the_serial_rates(device, lanes, monkeypatch):
     """Several threads per particle reduce the own grad U and div U with the other sums (one
-    packed vector, `interactions.partial_sums`): the same rates as one thread per particle."""
+    packed vector, `rates.partial_sums`): the same rates as one thread per particle."""
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
     model, state = _body(device)
     variant = get_scheme("riemann_sigma", "test2", "quadratic", "consistent")
@@ -141,7 +141,7 @@ def test_lagged_run_with_the_skin_list_equals_rebuilding_every_evaluation(device
 
 
 # ``midpoint_gradients = "previous_step"`` (extrapolated integrator): the rates pass renormalises, the step's
-# only pair loop (`interactions.rates_kernel`, ``renormalises``); every record the flux reads, and none
+# only pair loop (`rates.rates_kernel`, ``renormalises``); every record the flux reads, and none
 PREVIOUS_STEP = [("delta", "none"), ("riemann_p", "none"), ("riemann_p", "pu"), ("riemann_sigma", "none"),
                  ("riemann_sigma", "test1"), ("riemann_sigma", "test2"), ("delta", "none", "linear", "consistent"),
                  ("riemann_p", "pu", "linear", "consistent"), ("riemann_sigma", "none", "linear", "consistent"),
@@ -245,7 +245,7 @@ def test_previous_step_is_refused_where_it_cannot_serve():
 @pytest.mark.parametrize("lanes", [4, 32])
 def test_renormalising_pass_with_lanes_gives_the_serial_pass(device, lanes, monkeypatch):
     """Several threads per particle (the CUDA default on small models) reduce the renormalisation's sums
-    with the rates' (one packed vector, `interactions.partial_sums`): the same rates and the same written
+    with the rates' (one packed vector, `rates.partial_sums`): the same rates and the same written
     record as one thread per particle, for a scheme that writes every gradient it reads
     (riemann_sigma+test1) and one that reads none (riemann_sigma). It fails with the written grad sigma
     taken from one lane's partial sum instead of the reduced one (tried)."""

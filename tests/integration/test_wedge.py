@@ -83,7 +83,7 @@ def test_early_keel_pressure_near_wagner(wagner_run):
     impact transient; after 0.6 ms the plate's deflection relieves the keel (an elastic wedge is not
     Wagner's rigid one). Measured at H/dx = 3: Riemann-p 7.15 MPa (-11 %), Riemann-sigma 7.44 MPa (-7 %);
     at H/dx = 4: 7.64 and 8.09 MPa. Riemann-sigma with each side of a water-plate pair reading its own
-    stress (`schemes._riemann_sigma_flux`) gave 6.09 MPa (-24 %) at H/dx = 3 and fails here.
+    stress (`schemes.riemann_sigma.riemann_sigma_flux`) gave 6.09 MPa (-24 %) at H/dx = 3 and fails here.
     """
     with h5py.File(wagner_run) as f:
         g = f["probes"]

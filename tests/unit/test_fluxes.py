@@ -233,7 +233,8 @@ def test_riemann_sigma_fluid_solid_pair_is_the_fluid_against_a_moving_wall(devic
     longitudinal impedances, u* = (Z_w u_w + Z_s u_s) / (Z_w + Z_s), s* = -p_w + Z_w Z_s (u_s - u_w) . e_ws /
     (Z_w + Z_s), with no shear traction; so the solid's own stress, here an in-plane tension of up to
     300 MPa that a flat interface does not transmit, changes neither side's rates. Where each side read
-    its own stress the water's rates moved with it (docs/BENCHMARKS.md section 5, the wedge's keel)."""
+    its own stress the water's rates moved with it (the wedge's keel pressure fell, 6.09 MPa against 7.44 at
+    H/dx = 3: tests/integration/test_wedge.py)."""
     rng = np.random.default_rng(7)
     n, dx = 64, 1e-3
     mats = [WATER, ALU]

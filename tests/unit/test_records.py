@@ -68,7 +68,7 @@ def _model(n, device, **kw):
 
 def test_every_layout_is_tested():
     """The layouts below cover those of every scheme x MUSCL x gradient x momentum option (at least the
-    seven of docs/PERFORMANCE.md item 22's table)."""
+    seven, delta, riemann_p+pu and riemann_sigma+test1 among them)."""
     assert len(LAYOUTS) >= 7
     assert {"delta", "riemann_sigma+test1", "riemann_p+pu"} <= set(LAYOUTS)
 
@@ -118,7 +118,8 @@ def _check_reader(device, label, one_material):
 
 
 def test_the_records_hold_what_the_flux_reads():
-    """Each scheme's record holds the gradients its flux reads of a neighbour (docs/PERFORMANCE.md item 22)."""
+    """Each scheme's record holds the gradients its flux reads of a neighbour (one struct per particle, read
+    through one address per neighbour)."""
     expect = {"delta": {"grad_rho"}, "riemann_p": set(), "riemann_p+pu": {"grad_p", "grad_v_slope"},
               "riemann_sigma+test1": {"grad_rho", "grad_v_slope", "grad_sigma"},
               "riemann_sigma+test2": {"grad_v_slope", "grad_sigma"},

@@ -79,15 +79,18 @@ COMMON = {
         "midpoint_gradients": Key(str, "fresh", lambda v: v in MIDPOINT_GRADIENTS, "one of " + ", ".join(MIDPOINT_GRADIENTS),
                                   "fresh (the renormalisation pass at every evaluation) | step_start (the midpoint "
                                   "reuses the step start's; one pair loop fewer a step) | previous_step (integrator "
-                                  "extrapolated: the previous step's, from its one pair loop; docs/PERFORMANCE.md)"),
+                                  "extrapolated: the previous step's, from its one pair loop; docs/results.md, "
+                                  "'Steppers')"),
         "integrator": Key(str, "midpoint", lambda v: v in INTEGRATORS, "one of " + ", ".join(INTEGRATORS),
                           "midpoint (explicit midpoint, two evaluations of the rates a step) | extrapolated (the "
-                          "midpoint extrapolated from the last two steps: one evaluation a step, docs/PERFORMANCE.md)"),
+                          "midpoint extrapolated from the last two steps: one evaluation a step; docs/results.md, "
+                          "'Steppers')"),
         "fast_math": Key(bool, False, doc="CUDA's approximate division and square root in the two pair loops "
-                         "(--use_fast_math; ignored on the CPU; docs/PERFORMANCE.md items 13 and 20)"),
+                         "(--use_fast_math; ignored on the CPU; docs/results.md, 'Block, NVIDIA H100')"),
         "particle_order": Key(str, "scene", lambda v: v in ("scene", "morton"), "scene or morton",
                               "storage order: scene (the builder's lattice order) | morton (Z-order of the initial "
-                              "positions; docs/PERFORMANCE.md); outputs are in the scene's order either way"),
+                              "positions; it measured no faster than scene on the CPU or an H100); outputs are in the "
+                              "scene's order either way"),
     },
     "run": {
         "max_energy_growth": Key(float, 100.0, _growth, "0 (off) or > 1",

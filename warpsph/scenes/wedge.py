@@ -88,7 +88,7 @@ def _check(d):
     if d["solver"]["gradient"] == "quadratic":
         problems.append("solver.gradient = 'quadratic' is not available for the wedge: with water it was measured "
                         "unstable (riemann_p + pu blows up at 0.18 ms, riemann_sigma + test1 at 2.0 ms, H/dx = 3; "
-                        "docs/BENCHMARKS.md section 5)")
+                        "docs/results.md, 'Options on the wedge, and what fails')")
     return problems
 
 
