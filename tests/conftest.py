@@ -1,10 +1,10 @@
+import os
+
 import pytest
 import warp as wp
 
 wp.config.quiet = True
 wp.init()
-
-import os
 
 # WARPSPH_TEST_DEVICES=cuda:0 restricts the device-parametrised tests (a CUDA-only Warp build)
 DEVICES = os.environ.get("WARPSPH_TEST_DEVICES", "").split(",") if os.environ.get("WARPSPH_TEST_DEVICES") else (
@@ -15,3 +15,12 @@ DEVICES = os.environ.get("WARPSPH_TEST_DEVICES", "").split(",") if os.environ.ge
 def device(request):
     """Every test that takes ``device`` runs on the CPU and, when present, on CUDA."""
     return request.param
+
+
+def pytest_collection_modifyitems(items):
+    """The CUDA case of a device-parametrised test carries the ``cuda`` marker (``-m cuda`` selects the GPU
+    tests, ``-m "not cuda"`` the CPU ones)."""
+    for item in items:
+        spec = getattr(item, "callspec", None)
+        if spec is not None and str(spec.params.get("device", "")).startswith("cuda"):
+            item.add_marker(pytest.mark.cuda)

@@ -17,6 +17,8 @@ from warpsph.schemes import get_scheme
 from warpsph.schemes.base import MUSCL_OPTIONS
 from warpsph.solver import Solver
 
+pytestmark = pytest.mark.slow  # every test here runs a scene or a tool end to end
+
 V = 1.0  # m/s, each bar towards the other
 VARIANTS = [(s, m, "paper") for s in ("delta", "riemann_p", "riemann_sigma") for m in MUSCL_OPTIONS[s]]
 VARIANTS += [(s, m, "consistent") for s, m in (("delta", "none"), ("riemann_p", "pu"), ("riemann_sigma", "test1"))]

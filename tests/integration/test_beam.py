@@ -11,6 +11,8 @@ import warpsph
 from warpsph.references.beam_theory import BeamTheory
 from warpsph.analysis.report import beam_metrics, report
 
+pytestmark = pytest.mark.slow  # every test here runs a scene or a tool end to end
+
 ROOT = Path(__file__).resolve().parents[2]
 BEAM = ROOT / "cases" / "beam.toml"
 

@@ -11,6 +11,8 @@ from warpsph.sim.model import FREE, PRESCRIBED, Material, Model
 from warpsph.runtime.probes import ProbeSet
 from warpsph.scenes.base import Probe
 
+pytestmark = pytest.mark.slow  # every test here runs a scene or a tool end to end
+
 WATER = Material("water", 1000.0, sound_speed=1480.0, fluid=True)
 
 

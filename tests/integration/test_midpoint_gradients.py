@@ -13,6 +13,8 @@ from warpsph.sim.model import FREE, Material, Model, Wall
 from warpsph.schemes import get_scheme
 from warpsph.solver import Solver
 
+pytestmark = pytest.mark.slow  # every test here runs a scene or a tool end to end
+
 # every path of the own-gradient sum: eq. 30 alone (delta, riemann_p), with eq. 45's face term
 # (riemann_sigma), the quadratic fit's weights, and the consistent continuity's div U
 VARIANTS = [("delta", "none", "linear", "paper"), ("delta", "none", "quadratic", "consistent"),

@@ -15,6 +15,8 @@ from warpsph.solver import Solver
 from warpsph.analysis.stability import assess_file
 from warpsph.references.wagner import wagner_keel_pressure
 
+pytestmark = pytest.mark.slow  # every test here runs a scene or a tool end to end
+
 WEDGE = Path(__file__).resolve().parents[2] / "cases" / "wedge.toml"
 WATER = Material("water", 1000.0, sound_speed=1480.0, fluid=True)
 

@@ -7,6 +7,8 @@ import pytest
 
 from warpsph.schemes import get_scheme
 
+pytestmark = pytest.mark.slow  # every test here runs a scene or a tool end to end
+
 FIELDS = ("case", "variant", "n_particles", "steps", "wall_s", "ns_per_particle_step", "steps_per_s",
           "ratio_to_baseline", "floor_ns_per_particle_step", "time_over_floor")
 

@@ -8,6 +8,8 @@ import pytest
 
 from warpsph.physics.smoothing import NORMALISATION
 
+pytestmark = pytest.mark.slow  # every test here runs a scene or a tool end to end
+
 OMEGA = 2 * np.pi / 7.2896e-3  # the cantilever's angular frequency [1/s]
 
 

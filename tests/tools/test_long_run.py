@@ -7,6 +7,8 @@ import pytest
 
 import warpsph
 
+pytestmark = pytest.mark.slow  # every test here runs a scene or a tool end to end
+
 PERIODS = 0.25
 
 
