@@ -433,7 +433,7 @@ def test_the_file_commands_refuse_files_they_cannot_read(reference, tmp_path, ca
         data["case"]["scene"] = "wedge"
         f.attrs["case_data"] = json.dumps(data)
     assert main(["report", str(wedge)]) == 2
-    assert "is a wedge run; report reads beam runs" in capsys.readouterr().err
+    assert "is a wedge run without the probe(s) keel_pressure" in capsys.readouterr().err
     bare = tmp_path / "bare.h5"
     shutil.copy(reference, bare)
     with h5py.File(bare, "r+") as f:

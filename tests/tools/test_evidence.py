@@ -218,7 +218,7 @@ def _short_run(tmp_path, scheme, end):
 
 def test_plain_sph_beam_is_detected_as_failing(tmp_path):
     """Unstabilised SPH at H/dx = 6: the kinetic energy grows past 1.2 x its initial value at
-    t = 2.45 ms (docs/BENCHMARKS.md); delta-SPH over the same time passes."""
+    t = 2.45 ms (docs/results.md, 'Unstabilised SPH and the free edge'); delta-SPH over the same time passes."""
     plain = _short_run(tmp_path, "plain", 0.003)
     assert not plain.healthy and "energy_growth" in plain.failed_detectors
     assert 2e-3 < plain.failure_time < 3e-3
@@ -338,8 +338,9 @@ def test_sweep_retries_refused_points_once_their_cause_is_fixed(tmp_path, capsys
     assert len(rows) == 2 and all(r["status"].startswith("invalid: ") and "alpha" in r["status"] for r in rows)
     base.write_text(text)
     assert warpsph.cli.main(["sweep", str(tmp_path / "sweep.toml"), "--dry-run"]) == 0
-    listed = capsys.readouterr().out.splitlines()
-    assert len(listed) == 2 and all(line.startswith("todo ") for line in listed)
+    listed = capsys.readouterr().out.splitlines()  # one line a point, then the count and the cost
+    assert len(listed) == 3 and all(line.startswith("todo ") for line in listed[:2])
+    assert listed[2].startswith("2 points: 0 done, 2 to run")
     rows = run_sweep(spec, log=lambda m: None)
     assert len(rows) == 2 and all(r["status"] == "ok" for r in rows)
 
@@ -428,7 +429,7 @@ def test_accuracy_cost_chart_from_a_beam_accuracy_table(tmp_path):
     written = chart_tables([table], tmp_path / "fig", prefix="beam_", device_name="NVIDIA H100 80GB HBM3")
     assert [p.name for p in written] == ["beam_accuracy_cost_h100.png"]
     assert written[0].stat().st_size > 5000
-    assert [p.name for p in chart_tables([table], tmp_path / "fig2")] == [f"{tmp_path.name}_accuracy_cost_cuda0.png"]
+    assert [p.name for p in chart_tables([table], tmp_path / "fig2")] == ["beam_accuracy_h100_accuracy_cost_cuda0.png"]
     bad = tmp_path / "bad.jsonl"
     bad.write_text(json.dumps({"resolution": 10}) + "\n")
     with pytest.raises(CaseError, match="neither a sweep row"):

@@ -93,9 +93,13 @@ def main():
                      steps_per_s=result.n_steps / max(result.wall_time_s, 1e-12))
             with table.open("a") as f:
                 f.write(json.dumps(m, default=float) + "\n")
-            pe = m.get("period_error", float("nan"))
-            print(f"{v:40s} {a.clamp:9s} {a.math:5s} {a.integrator:12s} H/dx {res:3d}  period error {100 * pe:+7.2f} %  amp/period "
-                  f"{m.get('amplitude_ratio_per_period', float('nan')):.4f}  moment rms {100 * m['moment_rms_error']:6.2f} %  "
+            def pct(key, fmt):  # None where the report could not measure it (no period: first-order schemes)
+                return "n/a" if m.get(key) is None else format(100 * m[key], fmt) + " %"
+
+            amp = m.get("amplitude_ratio_per_period")
+            print(f"{v:40s} {a.clamp:9s} {a.math:5s} {a.integrator:12s} H/dx {res:3d}  period error "
+                  f"{pct('period_error', '+7.2f')}  amp/period {'n/a' if amp is None else format(amp, '.4f')}  "
+                  f"moment rms {pct('moment_rms_error', '6.2f')}  "
                   f"wall {m['wall_time_s']:7.1f} s  {m['ns_per_particle_step']:7.1f} ns/p-step  [{m['status']}]",
                   flush=True)
     return 0

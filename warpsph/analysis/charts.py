@@ -12,14 +12,18 @@ regenerates every chart of every table in one command:
 * ``stability_map.png``: scheme against CFL, stable or failed with the time to failure.
 
 A table is a sweep's ``results.jsonl`` or a ``validation/beam/accuracy.py`` table (one row per
-variant and resolution, no run files: only the accuracy-against-cost chart applies). File
-names are prefixed with the table's directory name (the sweep's name) unless a prefix is given;
-``<device>`` is ``cpu`` or the GPU model (``h100``) read from the rows' device name.
+variant and resolution, no run files: only the accuracy-against-cost chart applies). File names
+start with the table's own name (:func:`table_names`: the file's stem, or for a sweep's
+``results.jsonl`` its directory's, the sweep's name; parent directories are added where two tables
+would share one), so that the charts of two tables never overwrite each other; ``<device>`` is
+``cpu`` or the GPU model (``h100``) read from the rows' device name. A chart a table cannot give is
+skipped with the reason (``skipped``).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import re
 from collections import defaultdict
 from pathlib import Path
@@ -91,6 +95,15 @@ def _has_file(r) -> bool:
     return r["path"] is not None and Path(r["path"]).is_file()
 
 
+def _no_files(rows, what: str) -> str:
+    """Why none of ``rows`` gives a time-series chart: no rows of ``what``, no run files named, or not on disk."""
+    if not any(r["path"] is not None for r in rows):
+        return f"no {what} with its HDF5 file: the table names no run files (validation/beam/accuracy.py tables do not)"
+    if not any(_has_file(r) for r in rows):
+        return f"no {what} with its HDF5 file: the run files the table names are not there (moved or deleted?)"
+    return f"no {what} with its HDF5 file"
+
+
 def device_tag(device: str, name: str | None) -> str:
     """``cpu``, the GPU model from its name ("NVIDIA H100 80GB HBM3" -> ``h100``) or the device."""
     if device == "cpu":
@@ -134,50 +147,102 @@ def pareto_front(xy):
 MARKERS = "osD^vP*Xh<>"
 
 
-def accuracy_cost(rows, out_dir, prefix="") -> list[Path]:
+def _measured(r, metric) -> bool:
+    """Whether the row has ``metric`` (a report writes None where it could not measure it)."""
+    return r["metrics"].get(metric) is not None
+
+
+def cost_ticks(lo: float, hi: float) -> list[float]:
+    """Ticks for a log axis of wall time from ``lo`` to ``hi`` [s], few enough that their labels
+    never overlap: 1-2-5 per decade over up to two decades, 1-3 up to four, powers of ten beyond; over
+    less than a factor of about 2.5, where those give fewer than three, four evenly spaced round values."""
+    from matplotlib.ticker import MaxNLocator
+
+    decades = math.log10(hi / lo)
+    subs = (1, 2, 5) if decades <= 2 else (1, 3) if decades <= 4 else (1,)
+    ticks = [m * 10.0**e for e in range(math.floor(math.log10(lo)), math.ceil(math.log10(hi)) + 1) for m in subs]
+    ticks = [v for v in ticks if lo <= v <= hi]
+    if len(ticks) < 3:
+        ticks = [float(v) for v in MaxNLocator(nbins=4).tick_values(lo, hi) if lo <= v <= hi and v > 0]
+    return ticks
+
+
+def _cost_axis(ax):
+    """Label the wall-time axis at :func:`cost_ticks` as plain numbers (s), slanted, no minor labels."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
+
+    lo, hi = ax.get_xlim()
+    ax.xaxis.set_major_locator(FixedLocator(cost_ticks(lo, hi)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    for t in ax.get_xticklabels():
+        t.set_rotation(30)
+        t.set_horizontalalignment("right")
+
+
+def accuracy_cost_figure(rs, device):
+    """The accuracy-against-cost figure of the rows ``rs`` of one device (matplotlib Figure)."""
+    plt = _plt()
+    labels = sorted({label(r) for r in rs})
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5.2))
+    for ax, metric, name in ((axes[0], "period_error", "|period error|"),
+                             (axes[1], "moment_rms_error", "root-moment rms error / amplitude")):
+        pts = []
+        for k, lab in enumerate(labels):
+            sel = sorted((r for r in rs if label(r) == lab and _measured(r, metric)),
+                         key=lambda r: r["parameters"]["geometry.resolution"])
+            if not sel:
+                continue
+            x = [r["wall_time_s"] for r in sel]
+            y = [abs(r["metrics"][metric]) for r in sel]
+            ax.plot(x, y, marker=MARKERS[k % len(MARKERS)], color=f"C{k % 10}", linestyle=":")
+            for r, xi, yi in zip(sel, x, y):
+                ax.annotate(f"{r['parameters']['geometry.resolution']}", (xi, yi), textcoords="offset points",
+                            xytext=(4, 3), fontsize=7)
+            pts += list(zip(x, y))
+        front = pareto_front(pts)
+        if front:
+            fx, fy = zip(*front)
+            ax.step(fx, fy, where="post", color="k", linewidth=1.0, alpha=0.6)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("wall time [s]")
+        ax.set_ylabel(name)
+        ax.grid(True, which="both", alpha=0.3)
+        if pts:
+            _cost_axis(ax)
+    handles = [plt.Line2D([], [], marker=MARKERS[k % len(MARKERS)], color=f"C{k % 10}", linestyle=":", label=lab)
+               for k, lab in enumerate(labels)] + [plt.Line2D([], [], color="k", alpha=0.6, label="Pareto front")]
+    rows_legend = (len(handles) + 3) // 4
+    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7)
+    name = rs[0].get("device_name") or device
+    fig.suptitle(f"Beam: accuracy against cost on {device} ({name}); labels: H/dx")
+    fig.tight_layout(rect=(0, 0.045 * rows_legend + 0.02, 1, 1))
+    return fig
+
+
+def accuracy_cost(rows, out_dir, prefix="", skipped=None) -> list[Path]:
     """One chart per device of the beam's accuracy against wall time (no run that failed its
     stability detectors: it is on the stability map, not on the front)."""
+    skipped = [] if skipped is None else skipped
     plt = _plt()
     by_device = defaultdict(list)
-    for r in _not_failed(_ok(rows)):
-        if "period_error" in r["metrics"] or "moment_rms_error" in r["metrics"]:
+    ok = _not_failed(_ok(rows))
+    for r in ok:
+        if _measured(r, "period_error") or _measured(r, "moment_rms_error"):
             by_device[r["device"]].append(r)
+    if not by_device:
+        skipped.append(("accuracy_cost", "no finished beam run of at least one period with a period or "
+                        "root-moment error that passed its stability detectors "
+                        f"({len(rows)} rows, {len(ok)} such runs)"))
+    tags = {d: device_tag(d, rs[0].get("device_name") or d) for d, rs in by_device.items()}
     written = []
     for device, rs in by_device.items():
-        labels = sorted({label(r) for r in rs})
-        fig, axes = plt.subplots(1, 2, figsize=(11, 5.2))
-        for ax, metric, name in ((axes[0], "period_error", "|period error|"),
-                                 (axes[1], "moment_rms_error", "root-moment rms error / amplitude")):
-            pts = []
-            for k, lab in enumerate(labels):
-                sel = sorted((r for r in rs if label(r) == lab and metric in r["metrics"]),
-                             key=lambda r: r["parameters"]["geometry.resolution"])
-                if not sel:
-                    continue
-                x = [r["wall_time_s"] for r in sel]
-                y = [abs(r["metrics"][metric]) for r in sel]
-                ax.plot(x, y, marker=MARKERS[k % len(MARKERS)], color=f"C{k % 10}", linestyle=":")
-                for r, xi, yi in zip(sel, x, y):
-                    ax.annotate(f"{r['parameters']['geometry.resolution']}", (xi, yi), textcoords="offset points",
-                                xytext=(4, 3), fontsize=7)
-                pts += list(zip(x, y))
-            front = pareto_front(pts)
-            if front:
-                fx, fy = zip(*front)
-                ax.step(fx, fy, where="post", color="k", linewidth=1.0, alpha=0.6)
-            ax.set_xscale("log")
-            ax.set_yscale("log")
-            ax.set_xlabel("wall time [s]")
-            ax.set_ylabel(name)
-            ax.grid(True, which="both", alpha=0.3)
-        handles = [plt.Line2D([], [], marker=MARKERS[k % len(MARKERS)], color=f"C{k % 10}", linestyle=":", label=lab)
-                   for k, lab in enumerate(labels)] + [plt.Line2D([], [], color="k", alpha=0.6, label="Pareto front")]
-        rows_legend = (len(handles) + 3) // 4
-        fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7)
-        name = rs[0].get("device_name") or device
-        fig.suptitle(f"Beam: accuracy against cost on {device} ({name}); labels: H/dx")
-        fig.tight_layout(rect=(0, 0.045 * rows_legend + 0.02, 1, 1))
-        out = Path(out_dir) / f"{prefix}accuracy_cost_{device_tag(device, name)}.png"
+        tag = tags[device]
+        if list(tags.values()).count(tag) > 1:  # two devices of one model (cuda:0, cuda:1): one chart each
+            tag += "_" + device.replace(":", "")
+        fig = accuracy_cost_figure(rs, device)
+        out = Path(out_dir) / f"{prefix}accuracy_cost_{tag}.png"
         fig.savefig(out, dpi=110)
         plt.close(fig)
         written.append(out)
@@ -229,12 +294,14 @@ def _group(rows, key):
     return g
 
 
-def sensitivity(rows, out_dir, prefix="") -> list[Path]:
+def sensitivity(rows, out_dir, prefix="", skipped=None) -> list[Path]:
     """delta-SPH moment against theory: each alpha at delta = 0.1, each delta at alpha = 0.5."""
+    skipped = [] if skipped is None else skipped
     written = []
     ok = [r for r in _ok(rows) if r["parameters"]["solver.scheme"] == "delta" and _has_file(r)]
     for vary, fixed, value in (("alpha", "delta", 0.1), ("delta", "alpha", 0.5)):
-        sel = [r for r in ok if np.isclose(r["parameters"][f"solver.{fixed}"], value)]
+        sel = [r for r in ok if np.isclose(r["parameters"].get(f"solver.{fixed}", np.nan), value)]
+        before = len(written)
         for res, rs in sorted(_group(sel, lambda r: r["parameters"]["geometry.resolution"]).items()):
             if len({r["parameters"][f"solver.{vary}"] for r in rs}) < 2:
                 continue
@@ -243,11 +310,17 @@ def sensitivity(rows, out_dir, prefix="") -> list[Path]:
             written.append(moment_curves(rs, _tagged(lambda r, v=vary: f"{v} = {r['parameters'][f'solver.{v}']:g}"),
                                          f"delta-SPH, {fixed} = {value:g}, H/dx = {res}: root moment, "
                                          f"{rs[0]['device']}", out))
+        if len(written) == before:
+            why = (_no_files(rows, "finished delta-SPH beam run of at least one period") if not ok else
+                   f"no resolution with two or more values of {vary} at {fixed} = {value:g} among the "
+                   f"{len(ok)} finished delta-SPH runs with files")
+            skipped.append((f"moment_{vary}", why))
     return written
 
 
-def schemes_moment(rows, out_dir, prefix="") -> list[Path]:
+def schemes_moment(rows, out_dir, prefix="", skipped=None) -> list[Path]:
     """M(t) of every scheme at each resolution that has more than one scheme."""
+    skipped = [] if skipped is None else skipped
     written = []
     ok = [r for r in _ok(rows) if _has_file(r)]
     for res, rs in sorted(_group(ok, lambda r: r["parameters"]["geometry.resolution"]).items()):
@@ -258,6 +331,9 @@ def schemes_moment(rows, out_dir, prefix="") -> list[Path]:
         out = Path(out_dir) / f"{prefix}moment_schemes_r{res}.png"
         written.append(moment_curves(pick, _tagged(label), f"Root moment of every scheme, H/dx = {res}, {pick[0]['device']}",
                                      out))
+    if not written:
+        skipped.append(("moment_schemes", _no_files(rows, "finished beam run of at least one period") if not ok
+                        else f"no resolution with two or more schemes among the {len(ok)} finished runs with files"))
     return written
 
 
@@ -268,11 +344,14 @@ def stability_cfl(row):
     return cfl if cfl is not None else row.get("parameters", {}).get("solver.cfl")
 
 
-def stability_map(rows, out_dir, prefix="") -> list[Path]:
+def stability_map(rows, out_dir, prefix="", skipped=None) -> list[Path]:
     """Scheme (rows) against CFL (x): stable (circle) or failed (cross); the failure at the
     smallest failing CFL of each scheme is labelled with its time to failure (ms)."""
+    skipped = [] if skipped is None else skipped
     rs = [r for r in rows if "stability" in r and stability_cfl(r) is not None]
     if len({stability_cfl(r) for r in rs}) < 2:
+        skipped.append(("stability_map", "needs rows with stability detectors at two or more CFL numbers "
+                        f"({len(rs)} rows with detectors, at {len({stability_cfl(r) for r in rs})} CFL number(s))"))
         return []
     plt = _plt()
     labels = sorted({label(r) for r in rs})
@@ -309,35 +388,65 @@ def stability_map(rows, out_dir, prefix="") -> list[Path]:
 CHARTS = (accuracy_cost, sensitivity, schemes_moment, stability_map)
 
 
-def chart_tables(tables, out_dir, prefix: str | None = None, device_name: str | None = None) -> list[Path]:
-    """Every chart each table supports, into ``out_dir``; returns the files written. ``prefix``
-    replaces the table's directory name in the file names; ``device_name`` stands in for rows
-    that record none (validation/beam/accuracy.py tables written before it recorded the name)."""
+def table_names(tables) -> list[str]:
+    """A distinct name for each table, for its charts' file names: the file's stem, or for a sweep's
+    ``results.jsonl`` its directory's name (the sweep's); where two tables would get one name, the
+    names of their parent directories are put in front until the names differ."""
+    paths = [Path(t).resolve() for t in tables]
+
+    def name(p, extra):
+        own = [] if p.stem == "results" else [p.stem]
+        dirs = [q.name for q in p.parents][: extra + (1 if p.stem == "results" else 0)]
+        return re.sub(r"[^A-Za-z0-9._+-]+", "-", "_".join(dirs[::-1] + own)).strip("-") or "table"
+
+    extra = [0] * len(paths)
+    names = [name(p, 0) for p in paths]
+    for _ in range(max((len(p.parts) for p in paths), default=0)):
+        clash = [k for k, n in enumerate(names) if names.count(n) > 1 and paths.count(paths[k]) == 1]
+        if not clash:
+            break
+        for k in clash:
+            extra[k] += 1
+            names[k] = name(paths[k], extra[k])
+    return names
+
+
+def chart_tables(tables, out_dir, prefix: str | None = None, device_name: str | None = None,
+                 skipped: list | None = None) -> list[Path]:
+    """Every chart each table supports, into ``out_dir``; returns the files written. Each table's
+    file names start with its name (:func:`table_names`) and ``_``; ``prefix`` replaces that for a
+    single table and goes in front of it for several. ``device_name`` stands in for rows that record
+    none (validation/beam/accuracy.py tables written before it recorded the name). ``skipped`` gets a
+    (table, chart, reason) for each chart a table cannot give."""
+    tables = list(dict.fromkeys(Path(t).resolve() for t in tables))  # a table named twice is charted once
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    for table in tables:
+    names = table_names(tables)
+    for table, name in zip(tables, names):
         rows = load_rows(table)
         for r in rows:
             r["device_name"] = r.get("device_name") or device_name
-        pre = Path(table).resolve().parent.name + "_" if prefix is None else prefix
+        pre = name + "_" if prefix is None else prefix if len(tables) == 1 else f"{prefix}{name}_"
+        notes = []
         for chart in CHARTS:
-            written += chart(rows, out_dir, pre)
+            written += chart(rows, out_dir, pre, notes)
+        if skipped is not None:
+            skipped += [(table, chart, why) for chart, why in notes]
     return written
 
 
 def summary_table(tables) -> str:
-    """A Markdown table of every row (for docs/BENCHMARKS.md)."""
+    """A Markdown table of every row (for the results documents, docs/results.md)."""
     lines = ["| sweep | scheme | H/dx | alpha | delta | CFL | status | period error | moment rms error | "
              "wall [s] | ns/particle-step | healthy | failure [ms] |", "|" + "---|" * 13]
-    for table in tables:
-        name = Path(table).resolve().parent.name
+    for table, name in zip(tables, table_names(tables)):
         for r in load_rows(table):
             if "parameters" not in r:
                 continue
             p, m, st = r["parameters"], r.get("metrics", {}), r.get("stability", {})
-            pe = f"{100 * m['period_error']:+.2f} %" if "period_error" in m else "–"
-            me = f"{100 * m['moment_rms_error']:.1f} %" if "moment_rms_error" in m else "–"
+            pe = f"{100 * m['period_error']:+.2f} %" if m.get("period_error") is not None else "–"
+            me = f"{100 * m['moment_rms_error']:.1f} %" if m.get("moment_rms_error") is not None else "–"
             ft = st.get("failure_time_s")
             num = lambda v: "–" if v is None else f"{v:.3g}"  # noqa: E731
             lines.append(f"| {name} | {label(r)} | {p.get('geometry.resolution', '–')} | {num(p.get('solver.alpha'))} | "

@@ -4,7 +4,9 @@ PyVista (VTK) renders off screen (``pyvista.OFF_SCREEN``, ``Plotter(off_screen=T
 display needed; where VTK cannot render (no OpenGL context) the same picture is drawn with a
 matplotlib scatter instead, and the caller is told which backend was used.
 
-Fields, from the snapshot nearest the requested time: ``sigma_xx``, ``sigma_yy``, ``sigma_xy``
+Fields, from the snapshot nearest the requested time (default: the last snapshot, the run's
+final state; a time outside the run's snapshots is refused, naming those it has): ``sigma_xx``,
+``sigma_yy``, ``sigma_xy``
 (Cauchy stress, Pa), ``S_yy`` (deviatoric, sigma_yy + p, Pa), ``p`` (Pa), ``|U|`` (speed, m/s),
 ``rho`` (kg/m^3). A panel stacks several files (e.g. one per scheme) at the same instant with
 one shared colour scale (paper fig. 6). ``solid=True`` draws the solid particles only (the
@@ -19,6 +21,8 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+
+from warpsph.schema import CaseError
 
 FIELDS = {
     "sigma_xx": ("Pa", lambda g: g["stress"][:, 0, 0]),
@@ -40,15 +44,43 @@ class Frame:
     title: str
 
 
-def load_frame(path, field: str, time: float, title: str | None = None, solid: bool = False) -> Frame:
-    """The field of the snapshot nearest ``time`` [s] in a run file (its solid particles only if ``solid``)."""
+def ms(t: float) -> str:
+    """A time [s] in ms for a title, 4 significant digits; never ``-0`` (the beam's clock starts at -0.0)."""
+    v = t * 1e3
+    return f"{0.0 if abs(v) < 5e-13 else v:.4g} ms"
+
+
+def _times_text(times) -> str:
+    """The snapshot times [s] as a short list in ms: every one up to 12, else the first and last few."""
+    shown = [ms(t)[:-3] for t in times]
+    if len(shown) > 12:
+        shown = shown[:5] + ["..."] + shown[-5:]
+    return f"{len(times)} snapshot(s), at t = {', '.join(shown)} ms"
+
+
+def pick_snapshot(path, snaps, time: float | None):
+    """The snapshot group nearest ``time`` [s] (None: the last one). CaseError for a file without
+    snapshots or a time outside the run's snapshot times (beyond a rounding tolerance)."""
+    if not snaps:
+        raise CaseError(f"render: {path} holds no snapshots (the run stopped before it wrote any)")
+    snaps = sorted(snaps, key=lambda s: float(s.attrs["time"]))
+    if time is None:
+        return snaps[-1]
+    times = [float(s.attrs["time"]) for s in snaps]
+    tol = 1e-6 * max(abs(times[0]), abs(times[-1]), 1e-9)
+    if not times[0] - tol <= time <= times[-1] + tol:
+        raise CaseError(f"render: --time {time:g} s is outside the snapshots of {path}: {_times_text(times)} "
+                        "(--time is in seconds)")
+    return min(snaps, key=lambda s: abs(float(s.attrs["time"]) - time))
+
+
+def load_frame(path, field: str, time: float | None = None, title: str | None = None, solid: bool = False) -> Frame:
+    """The field of the snapshot nearest ``time`` [s] in a run file, the last one if ``time`` is None
+    (its solid particles only if ``solid``); see :func:`pick_snapshot` for what is refused."""
     if field not in FIELDS:
-        raise ValueError(f"unknown field {field!r}; choose one of {', '.join(FIELDS)}")
+        raise CaseError(f"render: unknown field {field!r}; choose one of {', '.join(FIELDS)}")
     with h5py.File(path, "r") as f:
-        snaps = list(f["snapshots"].values())
-        if not snaps:
-            raise ValueError(f"{path}: no snapshots")
-        g = min(snaps, key=lambda s: abs(s.attrs["time"] - time))
+        g = pick_snapshot(path, list(f.get("snapshots", {}).values()), time)
         unit, get = FIELDS[field]
         x, v, t = g["x"][()], np.asarray(get(g), float), float(g.attrs["time"])
         if solid and "info.n_solid" in f.attrs:
@@ -56,7 +88,7 @@ def load_frame(path, field: str, time: float, title: str | None = None, solid: b
             x, v = x[:n], v[:n]
         dx = float(f.attrs.get("info.dx", np.sqrt(np.ptp(x[:, 0]) * np.ptp(x[:, 1]) / len(x))))
         name = title or str(f.attrs.get("scheme", Path(path).stem))
-    return Frame(x, v, t, dx, f"{name}, {field} [{unit}], t = {t * 1e3:.4g} ms")
+    return Frame(x, v, t, dx, f"{name}, {field} [{unit}], t = {ms(t)}")
 
 
 def _limits(frames, clim):
@@ -117,7 +149,7 @@ def _render_matplotlib(frames, out, field, clim, width_px):
 
     (w, hgt), point_px = _size(frames, width_px)
     dpi = 100
-    fig, axes = plt.subplots(len(frames), 1, figsize=(w / dpi, hgt / dpi), squeeze=False)
+    fig, axes = plt.subplots(len(frames), 1, figsize=(w / dpi, (hgt + 90) / dpi), squeeze=False)  # + the colour bar
     for ax, fr in zip(axes[:, 0], frames):
         sc = ax.scatter(fr.x[:, 0], fr.x[:, 1], c=fr.values, s=(point_px * 72 / dpi) ** 2, cmap="coolwarm",
                         vmin=clim[0], vmax=clim[1], marker="s", linewidths=0)
@@ -125,14 +157,15 @@ def _render_matplotlib(frames, out, field, clim, width_px):
         ax.set_title(fr.title, fontsize=8)
         ax.tick_params(labelsize=7)
     fig.colorbar(sc, ax=axes[:, 0].tolist(), orientation="horizontal", fraction=0.08, label=field)
-    fig.savefig(out, dpi=dpi)
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")  # the colour bar with its label and exponent
     plt.close(fig)
 
 
-def render(paths, field: str, time: float, out, titles=None, clim=None, backend: str = "auto",
+def render(paths, field: str, time: float | None, out, titles=None, clim=None, backend: str = "auto",
            width_px: int = 1400, solid: bool = False) -> str:
-    """Render ``field`` of each run file in ``paths`` (one panel row each) near ``time`` [s]
-    into the PNG ``out``; returns the backend used (``pyvista`` or ``matplotlib``)."""
+    """Render ``field`` of each run file in ``paths`` (one panel row each) near ``time`` [s], at
+    each file's last snapshot if ``time`` is None, into the PNG ``out``; returns the backend used
+    (``pyvista`` or ``matplotlib``)."""
     paths = [paths] if isinstance(paths, (str, Path)) else list(paths)
     titles = titles or [None] * len(paths)
     frames = [load_frame(p, field, time, t, solid) for p, t in zip(paths, titles)]

@@ -38,7 +38,8 @@ class Finding:
     threshold: float
     failed: bool
     time: float | None = None  #: first time [s] the threshold was crossed, if it was
-    detail: str = ""
+    detail: str = ""  #: what was measured; for a detector that did not apply, why not
+    applicable: bool = True  #: False: the detector had nothing to measure (it neither passed nor failed)
 
 
 @dataclass(frozen=True)
@@ -68,9 +69,18 @@ class Assessment:
     def failed_detectors(self) -> list[str]:
         return [f.detector for f in self.findings if f.failed]
 
+    @property
+    def not_applicable(self) -> list[str]:
+        return [f.detector for f in self.findings if not f.applicable]
+
     def to_dict(self) -> dict:
-        return {"healthy": self.healthy, "failure_time_s": self.failure_time,
-                "failed": self.failed_detectors, "findings": [asdict(f) for f in self.findings]}
+        return {"healthy": self.healthy, "failure_time_s": self.failure_time, "failed": self.failed_detectors,
+                "not_applicable": self.not_applicable, "findings": [asdict(f) for f in self.findings]}
+
+
+def not_applicable(detector: str, threshold: float, why: str) -> Finding:
+    """The finding of a detector that had nothing to measure, and why."""
+    return Finding(detector, float("nan"), threshold, False, None, why, applicable=False)
 
 
 # -- detectors on arrays -------------------------------------------------------------
@@ -95,7 +105,7 @@ def energy_growth(times, energy, reference_time: float = 0.0, factor: float = Th
     ref = float(np.nanmax(e[ref_mask]))
     later = e[~ref_mask]
     if not ref > 0:
-        return Finding("energy_growth", float("nan"), factor, False, None, "no kinetic energy to refer to")
+        return not_applicable("energy_growth", factor, "no kinetic energy to refer to (a case started at rest)")
     grew = ~np.isfinite(later) | (later > factor * ref)
     finite = later[np.isfinite(later)]
     ratio = float(np.inf if (~np.isfinite(later)).any() else (finite.max() / ref if finite.size else 0.0))
@@ -241,7 +251,11 @@ def edge_noise(x, field_values, dx: float, h: float, threshold: float = Threshol
     smooth[fit] = np.linalg.solve(A[fit], rhs[fit][..., None])[:, 0, 0]
     edge = (shepard < edge_shepard) & fit
     scale = np.abs(f).max()
-    value = float(np.sqrt(np.mean((f[edge] - smooth[edge]) ** 2)) / scale) if edge.any() and scale > 0 else 0.0
+    if not edge.any():
+        return not_applicable("edge_noise", threshold, "no free-edge particles with enough neighbours for a fit")
+    if not scale > 0:
+        return not_applicable("edge_noise", threshold, "the field is zero everywhere (e.g. the snapshot at t = 0)")
+    value = float(np.sqrt(np.mean((f[edge] - smooth[edge]) ** 2)) / scale)
     failed = value > threshold
     return Finding("edge_noise", value, threshold, failed, time if failed else None,
                    f"RMS (f - local linear fit) over {int(edge.sum())} free-edge particles / max |f|")
@@ -254,7 +268,8 @@ def amplitude_ratio(times, y, threshold: float = Thresholds.amplitude_ratio) -> 
     t, y = t[ok], y[ok]
     peaks = half_period_peaks(t, y, zero_crossings(t, y))
     if len(peaks) < 3:
-        return Finding("amplitude_growth", float("nan"), threshold, False, None, "fewer than three half-period peaks")
+        return not_applicable("amplitude_growth", threshold, f"{len(peaks)} half-period peak(s), three are needed: "
+                              "a run of more than about 1.5 periods of the oscillation")
     ratios = peaks[2:] / peaks[:-2]
     value = float(np.exp(np.mean(np.log(ratios))))
     return Finding("amplitude_growth", value, threshold, value > threshold, None,
@@ -277,14 +292,19 @@ def assess_file(path, thresholds: Thresholds = Thresholds(), oscillator: str = "
         snaps = sorted(f["snapshots"].values(), key=lambda s: s.attrs["time"])
         if "kinetic_energy" in g:
             if snaps and _driven(snaps[0]):
-                out.findings.append(Finding("energy_growth", float("nan"), thresholds.energy_factor, False, None,
-                                            "not applicable: prescribed particles move and do work on the scene "
-                                            "(e.g. the wedge's supports), so its kinetic energy may grow"))
+                out.findings.append(not_applicable("energy_growth", thresholds.energy_factor,
+                                                   "prescribed particles move and do work on the scene "
+                                                   "(e.g. the wedge's supports), so its kinetic energy may grow"))
             else:
                 out.findings.append(energy_growth(t, g["kinetic_energy"][()], thresholds.reference_time,
                                                   thresholds.energy_factor))
+        else:
+            out.findings.append(not_applicable("energy_growth", thresholds.energy_factor, "no kinetic_energy probe"))
         if oscillator in g:
             out.findings.append(amplitude_ratio(t, g[oscillator][()], thresholds.amplitude_ratio))
+        else:
+            out.findings.append(not_applicable("amplitude_growth", thresholds.amplitude_ratio,
+                                               f"no {oscillator} probe (an oscillator of the beam)"))
         worst = {}
         for s in snaps:
             ts = float(s.attrs["time"])
@@ -298,9 +318,14 @@ def assess_file(path, thresholds: Thresholds = Thresholds(), oscillator: str = "
             for found in (clumping(x, dx, thresholds.clump_ratio, ts, stress),
                           edge_noise(x, sxx, dx, h, thresholds.edge_noise, ts)):
                 prev = worst.get(found.detector)
-                # keep the first failing snapshot, or else the healthy one nearest to failing
-                if prev is None or (not prev.failed and (found.failed or _worse(found, prev))):
+                # keep the first failing snapshot, or else the healthy one nearest to failing; a snapshot the
+                # detector could not measure (no stress yet at t = 0) only until one it could
+                if prev is None or (not prev.failed and found.applicable and
+                                    (not prev.applicable or found.failed or _worse(found, prev))):
                     worst[found.detector] = found
+        if not snaps:
+            for name, limit in (("clumping", thresholds.clump_ratio), ("edge_noise", thresholds.edge_noise)):
+                worst[name] = not_applicable(name, limit, "the file holds no snapshots")
         out.findings.extend(worst.values())
     return out
 

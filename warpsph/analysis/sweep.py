@@ -33,6 +33,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import platform
 import re
 import sys
@@ -44,10 +45,13 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-from warpsph.analysis.report import report
+import numpy as np
+
+from warpsph.analysis.report import RUN_KEYS, report
 from warpsph.analysis.stability import assess_file
 from warpsph.runtime.case import load_case
-from warpsph.runtime.runner import device_problems, run
+from warpsph.runtime.runner import device_problems, init_warp, run
+from warpsph.scenes import build_scene
 from warpsph.schema import CaseError
 
 TABLE = "results.jsonl"
@@ -56,13 +60,90 @@ TABLE = "results.jsonl"
 def _beam_metrics(path) -> dict:
 
     m = report(path)
-    return {k: v for k, v in m.items() if k not in ("scheme", "device", "n_particles", "n_steps", "dt",
-                                                     "wall_time_s", "status", "resolution")}
+    return {k: v for k, v in m.items() if k not in RUN_KEYS}
 
 
 #: per-scene accuracy figures of a finished run file (scenes without a reference add none;
 #: the wedge adds its pressure and deflection figures here)
 SCENE_METRICS = {"beam": _beam_metrics}
+
+
+#: Estimated cost of a run for the dry run, by device kind: (ns per particle-step, least seconds a step).
+#: CPU: the default step (delta-SPH, midpoint integrator, four pair loops) of the beam at H/dx = 10 on this
+#: project's 2-core machine, one Warp thread: about 577 steps/s of 1 280 particles (docs/archive/PERFORMANCE.md);
+#: the MUSCL Riemann variants cost up to 2x, a busy machine 2-3x. CUDA: an H100 at 1 M particles, 1.5 ns
+#: (docs/archive/BENCHMARKS.md section 3), and no step below about 40 us, launch latency (the beam at H/dx = 20,
+#: 5 060 particles: 24 232 steps/s).
+COST = {"cpu": (1400.0, 0.0), "cuda": (1.5, 40e-6)}
+
+
+def point_cost(case) -> dict:
+    """Particles, time step and steps of a case, from its scene built on the CPU: dt = cfl h / (max c_l +
+    max |U| at the start), the solver's CFL step, or ``time.dt``; steps = (``time.end`` + the scene's
+    time origin) / dt. The CFL step is re-derived during a run, so this is the count at the start."""
+    init_warp()
+    scene = build_scene(case, "cpu")
+    m = scene.model
+    t = case.data["time"]
+    if t["dt"] > 0:
+        dt = t["dt"]
+    else:
+        v = np.asarray(scene.velocity, float)
+        vmax = float(np.sqrt((v**2).sum(axis=1).max(initial=0.0)))
+        dt = case["solver.cfl"] * m.h / (max(mat.cl for mat in m.material_list) + vmax)
+    steps = int(math.ceil((t["end"] + scene.time_origin) / dt))
+    return {"particles": m.n_real, "dt": dt, "steps": steps, "particle_steps": m.n_real * steps}
+
+
+def estimated_wall_s(cost: dict, device: str) -> float:
+    """Estimated wall time [s] of a point's run (:data:`COST`)."""
+    ns, floor = COST["cpu" if device == "cpu" else "cuda"]
+    return cost["steps"] * max(floor, cost["particles"] * ns * 1e-9)
+
+
+def dry_run(spec) -> list[dict]:
+    """Each point of ``spec``: its ``key``, whether it is ``done``, and, for a point to run, its
+    :func:`point_cost` and ``wall_s`` (an estimate), or ``invalid`` (why its case is refused)."""
+    done = finished_keys(Path(spec["output"]) / TABLE)
+    out = []
+    for p in points(spec):
+        row = {"key": point_key(p), "done": point_key(p) in done}
+        if not row["done"]:
+            try:
+                row.update(point_cost(load_case(spec["case"], p)))
+                row["wall_s"] = estimated_wall_s(row, spec["device"])
+            except CaseError as exc:
+                row["invalid"] = "; ".join(exc.problems)
+        out.append(row)
+    return out
+
+
+def _duration(s: float) -> str:
+    return f"{s:.0f} s" if s < 120 else f"{s / 60:.0f} min" if s < 7200 else f"{s / 3600:.1f} h"
+
+
+def format_dry_run(rows, device: str) -> str:
+    """One line per point, then the count and the cost estimate of those still to run."""
+    lines = []
+    for r in rows:
+        line = ("done " if r["done"] else "todo ") + r["key"]
+        if "invalid" in r:
+            line += f"  (refused: {r['invalid']})"
+        elif not r["done"]:
+            line += (f"  {r['particles']} particles x {r['steps']} steps = {r['particle_steps']:.3g} particle-steps, "
+                     f"~{_duration(r['wall_s'])}")
+        lines.append(line)
+    todo = [r for r in rows if not r["done"]]
+    costed = [r for r in todo if "invalid" not in r]
+    ns, floor = COST["cpu" if device == "cpu" else "cuda"]
+    rate = f"~{ns:g} ns per particle-step" + (f", at least {floor * 1e6:g} us a step" if floor else "")
+    lines.append(f"{len(rows)} points: {len(rows) - len(todo)} done, {len(todo)} to run"
+                 + (f" ({len(todo) - len(costed)} refused by the case checks)" if len(costed) < len(todo) else "")
+                 + (f"; {sum(r['particle_steps'] for r in costed):.3g} particle-steps, about "
+                    f"{_duration(sum(r['wall_s'] for r in costed))} on {device}: an estimate, at {rate} (the "
+                    "default delta-SPH step measured on this project's machines, docs/archive/PERFORMANCE.md; other "
+                    "schemes and a busy machine cost more)" if costed else ""))
+    return "\n".join(lines)
 
 
 class WallLimit(Exception):

@@ -38,8 +38,10 @@ def summary(path) -> dict:
         after = t >= 0
 
         def mean(lo, hi):
+            """Mean keel pressure over [lo, hi] s; NaN unless the run covered the whole window (the mean over
+            its first part is another figure)."""
             sel = (t >= lo) & (t <= hi)
-            return float(pk[sel].mean()) if sel.any() else float("nan")
+            return float(pk[sel].mean()) if sel.any() and t[-1] >= hi * (1 - 1e-9) else float("nan")
 
         data = json.loads(a["case_data"])
         return {

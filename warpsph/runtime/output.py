@@ -59,7 +59,7 @@ def check_run_file(path, command: str, scene: str | None = None, probes: bool = 
             refuse(f"{path} is not a warpsph run file (no case_data attribute)")
         got = json.loads(f.attrs["case_data"]).get("case", {}).get("scene")
         if scene is not None and got != scene:
-            hint = "; for the wedge: python -m warpsph.analysis.wedge FILE" if got == "wedge" else ""
+            hint = "; warpsph report and warpsph plot read wedge runs" if got == "wedge" else ""
             refuse(f"{path} is a {got} run; {command} reads {scene} runs{hint}")
         if probes and "time" not in f.get("probes", {}):
             refuse(f"{path} holds no probe rows (the run stopped before it wrote any)")

@@ -2,14 +2,14 @@
 
 The loop advances one probe interval (a "chunk" of an even number of steps) at a time and
 only enqueues device work: the steps (a CUDA graph replay per double step on CUDA), the
-probe sample and the guard scan (:mod:`warpsph.guard`). It synchronises with the device only
+probe sample and the guard scan (:mod:`warpsph.runtime.guard`). It synchronises with the device only
 at outputs: scheduled snapshots and checkpoints (simulated-time schedule), progress lines
 (wall-clock) and the end. Every output first reads the guard and stops the run, keeping the
 last good snapshot and checkpoint, if a scan failed.
 
 Determinism: the CFL time step is re-derived only at scheduled snapshots and checkpoints,
 never at the wall-clock progress lines, and a checkpoint stores the loop counters
-(:class:`~warpsph.checkpoint.Progress`) exactly, so :func:`resume` continues a run along the
+(:class:`~warpsph.runtime.checkpoint.Progress`) exactly, so :func:`resume` continues a run along the
 same sequence of steps as if it had never stopped (bit for bit on the CPU).
 """
 
@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import sys
+import tempfile
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -70,17 +72,60 @@ class RunResult:
                 f"-> {self.path}")
 
 
+#: what Warp's native library prints (to the process's stderr, from C, whatever ``warp.config``
+#: says) when it finds no CUDA driver: on a machine without a GPU every CPU run would open with it
+NO_DRIVER_WARNING = "Could not find or load the NVIDIA CUDA driver"
+_warp_ready = False
+
+
+def init_warp():
+    """``wp.init()`` without Warp's no-CUDA-driver warning; every other line it prints is passed on.
+
+    Warp 1.19-1.20 has no setting for that line: ``warp.config.quiet`` and ``log_level`` cover its
+    Python messages, but the driver probe in ``wp_init`` writes with ``fprintf(stderr)``. So stderr
+    (file descriptor 2) goes to a temporary file while Warp initialises, and the lines are copied
+    back without the warning. A ``--device cuda`` on such a machine is still refused, by
+    :func:`device_problems`, which says that no driver was found.
+    """
+    global _warp_ready
+    if _warp_ready:
+        return
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no usable descriptor 2 (an embedding host): nothing to filter
+        wp.init()
+        _warp_ready = True
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+        tmp.seek(0)
+        text = tmp.read().decode(errors="replace")
+    _warp_ready = True
+    kept = "".join(line for line in text.splitlines(keepends=True) if NO_DRIVER_WARNING not in line)
+    if kept:
+        sys.stderr.write(kept)
+        sys.stderr.flush()
+
+
 def device_problems(name: str) -> list[str]:
     """Why ``name`` cannot run here (empty when it can). Initialises Warp; compiles nothing."""
     m = re.fullmatch(r"cpu|cuda(?::(\d+))?", name)
     if m is None:
         return [f"--device {name!r}: expected cpu, cuda or cuda:N"]
+    init_warp()
     if name == "cpu":
         return []
-    wp.init()
     n = wp.get_cuda_device_count()
     if n == 0:
-        return [f"--device {name}: no CUDA device is available on this machine (use --device cpu)"]
+        why = "no NVIDIA CUDA driver was found" if wp.get_cuda_driver_version() is None else "no CUDA device was found"
+        return [f"--device {name}: no CUDA device is available on this machine ({why}; use --device cpu)"]
     if m.group(1) is not None and int(m.group(1)) >= n:
         return [f"--device {name}: this machine has {n} CUDA device(s), cuda:0 to cuda:{n - 1}"]
     return []
@@ -90,7 +135,6 @@ def resolve_device(name: str):
     problems = device_problems(name)
     if problems:
         raise CaseError(problems)
-    wp.init()
     return wp.get_device(name)
 
 
@@ -268,7 +312,7 @@ def extrapolated_hint(midpoint_gradients: str) -> str:
              "widens it (to CFL 0.63 on the beam; the wedge runs at 0.3)")
     return ("; if the run went unstable: solver.integrator = 'extrapolated' is stable to about 60 % of the "
             f"midpoint integrator's Courant number{widen}; else lower solver.cfl or set a fixed time.dt, or use "
-            "solver.integrator = 'midpoint' (docs/PERFORMANCE.md items 24 and 25)")
+            "solver.integrator = 'midpoint' (docs/results.md, 'Largest stable CFL')")
 
 
 def _loop(sim: _Sim, writer: Writer, pr: ckpt.Progress, out: Path, device: str, log, problem) -> RunResult:
