@@ -1,4 +1,11 @@
-"""Formulas of the beam case: the first-mode initial velocity U_y = xi c f(x) / f(L)."""
+"""An example hooks file (docs/user-guide.md, 'Hooks'): the first-mode initial velocity
+U_y = xi c f(x) / f(L) of the beam, written as a hook.
+
+cases/beam.toml does not use it: it names the built-in ``initial.velocity = "first_mode"``, which
+computes the same floats (tests/unit/test_hooks.py checks it bit for bit). To use this file instead,
+put it beside the case and set ``case.hooks = "beam_hooks.py"`` and
+``initial.velocity = "first_mode_velocity"``. A hooks file is code: warpsph imports and runs it.
+"""
 
 import numpy as np
 

@@ -22,5 +22,6 @@ def pytest_collection_modifyitems(items):
     tests, ``-m "not cuda"`` the CPU ones)."""
     for item in items:
         spec = getattr(item, "callspec", None)
-        if spec is not None and str(spec.params.get("device", "")).startswith("cuda"):
+        device = spec.params.get("device") if spec is not None else None
+        if device in DEVICES and device.startswith("cuda"):  # not a test's own device names (a refused "cuda:7")
             item.add_marker(pytest.mark.cuda)

@@ -10,6 +10,7 @@ import warp as wp
 import warpsph
 from warpsph.references.beam_theory import BeamTheory
 from warpsph.analysis.report import beam_metrics, report
+from warpsph.scenes.beam import first_mode_velocity
 
 pytestmark = pytest.mark.slow  # every test here runs a scene or a tool end to end
 
@@ -131,12 +132,10 @@ def test_metrics_on_exact_theory_signal():
 def test_theory_is_the_plane_strain_cantilever_mode():
     """The reference every accuracy figure uses, against the beam equation written out: E' I w_xxxx = -rho H
     w_tt (M_xx = rho H omega^2 w), M = E' I w_xx with E' = E / (1 - nu^2) and I = H^3 / 12, the clamp
-    (w = w_x = 0 at x = 0), the initial velocity of the case's hook (xi c f / f(L), c = sqrt(E / rho),
+    (w = w_x = 0 at x = 0), the case's built-in initial velocity first_mode (xi c f / f(L), c = sqrt(E / rho),
     SPEC 7.1), and the period from the first root of 1 + cos(kL) cosh(kL) = 0, lambda_1 = 1.8751041
     (Blevins, Formulas for Natural Frequency and Mode Shape, cantilever table; SPEC's k = 3.75 gives
     kL = 1.875)."""
-    import importlib.util
-
     E, nu, rho, L, H = 200e9, 0.3, 7800.0, 0.5, 0.04
     th = BeamTheory(E, nu, rho, L, H, 3.75, -65e-6)
     x, d, t = np.linspace(0.05, 0.45, 9), 1e-4, th.period / 4
@@ -146,12 +145,10 @@ def test_theory_is_the_plane_strain_cantilever_mode():
     np.testing.assert_allclose(th.moment(x, t), E / (1 - nu**2) * H**3 / 12 * second(lambda y: th.deflection(y, t)),
                                rtol=1e-4)
     assert abs(th.deflection(0.0, t)) < 1e-15 and abs(th.deflection(d, t)) < 1e-6 * abs(th.deflection(L, t))
-    spec = importlib.util.spec_from_file_location("beam_hooks", ROOT / "cases" / "beam_hooks.py")
-    hooks = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(hooks)
     keys = {"material.youngs_modulus": E, "material.density": rho, "geometry.length": L, "initial.k": 3.75,
             "initial.xi": -65e-6}
-    v0 = hooks.first_mode_velocity(np.stack([x, 0 * x], 1), keys)[:, 1]
+    # the built-in initial.velocity = "first_mode" (equal to the example hook cases/beam_hooks.py: test_hooks.py)
+    v0 = first_mode_velocity(np.stack([x, 0 * x], 1), keys)[:, 1]
     dt = 1e-9
     np.testing.assert_allclose((th.deflection(x, dt) - th.deflection(x, 0.0)) / dt, v0, rtol=1e-5)
     lam = 1.8751040687

@@ -330,7 +330,7 @@ def test_sweep_retries_refused_points_once_their_cause_is_fixed(tmp_path, capsys
     """A point the case checks refuse is recorded as invalid; after the base case is fixed a rerun runs it
     (the key, the overrides, is the same), and the dry run lists it as still to do."""
     base = tmp_path / "base.toml"
-    text = BEAM.read_text().replace('hooks = "beam_hooks.py"', f'hooks = "{(BEAM.parent / "beam_hooks.py").as_posix()}"')
+    text = BEAM.read_text()  # its initial velocity is the built-in first_mode: no hooks file to carry along
     base.write_text(text.replace("alpha = 0.5", "alpha = -1.0"))
     spec = _spec(tmp_path, [4])
     spec["case"] = base

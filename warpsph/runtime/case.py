@@ -1,11 +1,19 @@
-"""Case files: TOML, validated against a schema, with ``--set section.key=value`` overrides
-and an explicit hook file for formulas (a few lines of Python next to the case).
+"""Case files: TOML, validated against a schema, with ``--set section.key=value`` overrides,
+named built-in formulas (the beam's ``initial.velocity = "first_mode"``) and, for other formulas,
+an explicit hooks file (a few lines of Python next to the case).
 
 Every problem found is reported at once in a :class:`CaseError`, one line each: wrong types,
 values out of range, unknown sections and keys (with the nearest valid name), missing
 sections and required keys, and inconsistent combinations (a fixed time step above the
 acoustic limit cfl h / c_l, output intervals that do not fit the probe interval, hook
 functions that do not exist). Nothing here compiles a Warp kernel.
+
+A hooks file is code that runs with the user's permissions, so it is treated as such: its path
+must resolve (symlinks and '..' followed) inside the case file's folder unless the caller allows
+otherwise, it is imported only after every other check passed, at most once per loaded case (the
+module is kept on the :class:`Case`), never with ``hooks=False`` (a resumed run, whose state
+comes from a checkpoint), and a ``SystemExit`` or other exception raised while importing or
+calling it is a :class:`CaseError`, not an exit.
 """
 
 from __future__ import annotations
@@ -14,7 +22,7 @@ import copy
 import difflib
 import importlib.util
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -50,7 +58,10 @@ COMMON = {
     "case": {
         "name": Key(str, "case", _file_name, "a non-empty file name (no '/', '\\' or ':')", "run name"),
         "scene": Key(str, doc="scene builder: beam | rings | wedge"),
-        "hooks": Key(str, "", doc="Python file (relative to the case) with the formula functions"),
+        "hooks": Key(str, "", doc="Python file with the hook functions, relative to the case file and inside its folder "
+                     "(symlinks and '..' resolved; a path outside needs --allow-outside-hooks). It is code: warpsph "
+                     "imports and runs it with your permissions, once the rest of the case validates and only when a "
+                     "hook key names one of its functions (docs/user-guide.md, 'Hooks are code'); empty = none"),
     },
     "time": {
         "end": Key(float, check=_pos, rule="> 0", doc="simulated time [s] after the scene's time origin (first contact for the wedge)"),
@@ -105,33 +116,111 @@ class Case:
     path: Path | None
     text: str
     schema: dict
+    #: False: the hooks file is never imported and `formula` gives no hook (a resumed run's state comes
+    #: from its checkpoint, so the builders need no initial formula that only a hook computes)
+    hooks_enabled: bool = True
+    allow_outside_hooks: bool = False
+    _hooks_module: object = field(default=None, repr=False, compare=False)
 
     def __getitem__(self, dotted: str):
         sec, key = dotted.split(".", 1)
         return self.data[sec][key]
 
-    def hook(self, dotted: str) -> Callable:
-        """The function named by key ``dotted`` in the case's hooks file."""
+    def formula(self, dotted: str) -> Callable | None:
+        """What key ``dotted`` computes with: the scene's built-in of that name, else the hook function
+        of that name (None when the key is empty, or names a hook and hooks are off)."""
         name = self[dotted]
-        hooks = self.data["case"]["hooks"]
-        if not hooks:
-            raise CaseError(f"{dotted} = {name!r} needs case.hooks (a Python file)")
-        base = self.path.parent if self.path else Path.cwd()
-        file = (base / hooks).resolve()
-        if not file.is_file():
-            raise CaseError(f"case.hooks: file not found: {file}")
-        spec = importlib.util.spec_from_file_location(f"warpsph_hooks_{file.stem}", file)
-        if spec is None or spec.loader is None:
-            raise CaseError(f"case.hooks: {file.name} is not a Python file (.py)")
-        module = importlib.util.module_from_spec(spec)
-        try:
-            spec.loader.exec_module(module)
-        except Exception as exc:  # a user's file: report, do not trace back
-            raise CaseError(f"case.hooks: {file.name} failed to load: {exc}") from exc
-        fn = getattr(module, name, None)
+        if not name:
+            return None
+        builtin = _builtins(self.data["case"]["scene"], dotted).get(name)
+        if builtin is not None:
+            return builtin
+        return self.hook(dotted) if self.hooks_enabled else None
+
+    def hook(self, dotted: str) -> Callable:
+        """The function named by key ``dotted`` in the case's hooks file; calling it turns any exception,
+        ``SystemExit`` included (not ``KeyboardInterrupt``), into a :class:`CaseError`."""
+        name = self[dotted]
+        if not self.hooks_enabled:
+            raise CaseError(f"{dotted} = {name!r}: hooks are off for this case (hooks=False)")
+        fn = getattr(self.hooks_module(), name, None)
         if not callable(fn):
-            raise CaseError(f"{dotted}: {file.name} has no function {name!r}")
-        return fn
+            raise CaseError(f"{dotted}: {self.hooks_file().name} has no function {name!r}")
+        return _guarded(dotted, name, fn)
+
+    def hooks_file(self) -> Path:
+        """The resolved path of case.hooks; CaseError listing what is wrong with it (nothing is imported)."""
+        problems = _hooks_file_problems(self.data["case"]["hooks"], self.path, self.allow_outside_hooks)
+        if problems:
+            raise CaseError(problems)
+        return _hooks_path(self.data["case"]["hooks"], self.path)
+
+    def hooks_module(self):
+        """The imported hooks file, imported on the first call only (so once per loaded case)."""
+        if self._hooks_module is None:
+            if not self.hooks_enabled:
+                raise CaseError("case.hooks: hooks are off for this case (hooks=False)")
+            if not self.data["case"]["hooks"]:
+                raise CaseError("case.hooks is empty: no hooks file to import")
+            self._hooks_module = _import_hooks(self.hooks_file())
+        return self._hooks_module
+
+
+def _builtins(scene: str, dotted: str) -> dict:
+    """The named built-in formulas of key ``dotted`` in ``scene`` ({name: function})."""
+    return SCENES[scene].formulas.get(dotted, {}) if scene in SCENES else {}
+
+
+def _hooks_path(hooks: str, path: Path | None) -> Path:
+    base = path.parent if path else Path.cwd()
+    return (base / hooks).resolve()
+
+
+def _hooks_file_problems(hooks: str, path: Path | None, allow_outside: bool) -> list:
+    """What is wrong with the case.hooks path ``hooks`` of the case file ``path``, without reading the file."""
+    folder = (path.parent if path else Path.cwd()).resolve()
+    file = _hooks_path(hooks, path)
+    problems = []
+    if file.suffix != ".py":
+        problems.append(f"case.hooks: {file.name} is not a Python file (.py)")
+    if not allow_outside and not file.is_relative_to(folder):
+        problems.append(f"case.hooks = {hooks!r} is {file}, outside the case file's folder {folder}: a hooks file is "
+                        "code that runs with your permissions; move it beside the case, or allow it with "
+                        "--allow-outside-hooks (allow_outside_hooks=True)")
+    if file.is_dir():
+        problems.append(f"case.hooks: {file} is a directory, not a Python file")
+    elif not file.is_file():
+        problems.append(f"case.hooks: file not found: {file}")
+    return problems
+
+
+def _import_hooks(file: Path):
+    spec = importlib.util.spec_from_file_location(f"warpsph_hooks_{file.stem}", file)
+    if spec is None or spec.loader is None:
+        raise CaseError(f"case.hooks: {file.name} is not a Python file (.py)")
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # a user's file, SystemExit included: report, do not exit or trace back
+        raise CaseError(f"case.hooks: {file.name} failed to load: {type(exc).__name__}: {exc}") from exc
+    return module
+
+
+def _guarded(dotted: str, name: str, fn: Callable) -> Callable:
+    """``fn`` whose exceptions (SystemExit included, KeyboardInterrupt not) are a CaseError naming the key."""
+
+    def call(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except (KeyboardInterrupt, CaseError):
+            raise
+        except BaseException as exc:  # a user's function: report, do not exit or trace back
+            raise CaseError(f"{dotted}: hook {name!r} failed: {type(exc).__name__}: {exc}") from exc
+
+    call.__name__ = getattr(fn, "__name__", name)
+    return call
 
 
 def parse_value(text: str):
@@ -239,17 +328,39 @@ def _check_dt(out: dict, acoustic) -> list:
     return problems
 
 
-def _check_hooks(out: dict, schema: dict, path: Path | None) -> list:
-    """Every hook key names a function that exists in case.hooks."""
-    named = [f"{sec}.{k}" for sec, keys in schema.items() for k, spec in keys.items()
-             if spec.hook and out.get(sec, {}).get(k)]
+def _hook_keys(out: dict, schema: dict) -> list:
+    """The non-empty hook keys of ``out``, dotted."""
+    return [f"{sec}.{k}" for sec, keys in schema.items() for k, spec in keys.items()
+            if spec.hook and out.get(sec, {}).get(k)]
+
+
+def _check_hook_syntax(out: dict, schema: dict, path: Path | None, hooks: bool, allow_outside: bool) -> list:
+    """Hook keys and case.hooks without running anything: each hook key is a built-in's name or a
+    function name (an identifier) with a hooks file; the hooks file's path (with ``hooks`` only)."""
+    scene, hooks_file, problems = out["case"]["scene"], out["case"]["hooks"], []
+    for dotted in _hook_keys(out, schema):
+        name, builtins = out[dotted.split(".")[0]][dotted.split(".")[1]], _builtins(scene, dotted)
+        if name in builtins:
+            continue
+        known = f"a built-in ({', '.join(builtins)}){_nearest(name, builtins)}" if builtins else "a built-in"
+        if not name.isidentifier():
+            problems.append(f"{dotted} = {name!r}: must be {known} or the name of a function in case.hooks")
+        elif not hooks_file:
+            problems.append(f"{dotted} = {name!r} is not {known}; a hook function needs case.hooks (a Python file)")
+    if hooks_file and hooks:
+        problems += _hooks_file_problems(hooks_file, path, allow_outside)
+    return problems
+
+
+def _check_hook_functions(case: Case) -> list:
+    """Imports the hooks file (once; kept on ``case``) and checks that every hook key's function exists."""
+    named = [d for d in _hook_keys(case.data, case.schema) if case[d] not in _builtins(case["case.scene"], d)]
     if not named:
         return []
-    probe = Case(out, path, "", schema)
     problems = []
     for dotted in named:
         try:
-            probe.hook(dotted)
+            case.hook(dotted)
         except CaseError as exc:
             problems += [p for p in exc.problems if p not in problems]
     return problems
@@ -273,8 +384,14 @@ def _check_options(out: dict) -> list:
                            s["midpoint_gradients"], s.get("cfl"))  # a bad cfl is reported on its own
 
 
-def validate(raw: dict, overrides: dict | None = None, path: Path | None = None, text: str = "") -> Case:
-    """Check ``raw`` (parsed TOML) with ``overrides`` applied; raise :class:`CaseError` listing every problem."""
+def validate(raw: dict, overrides: dict | None = None, path: Path | None = None, text: str = "", *,
+             allow_outside_hooks: bool = False, hooks: bool = True) -> Case:
+    """Check ``raw`` (parsed TOML) with ``overrides`` applied; raise :class:`CaseError` listing every problem.
+
+    The hooks file (case.hooks) is imported only when every other check passed and a hook key names one
+    of its functions, once, and kept on the returned case. ``allow_outside_hooks``: accept a hooks file
+    outside the folder of ``path`` (the working directory without one). ``hooks=False``: never import it
+    (the case's hook keys are checked for syntax only, and the builders use no hook: a resumed run)."""
 
     problems = []
     data = copy.deepcopy(raw)
@@ -306,7 +423,7 @@ def validate(raw: dict, overrides: dict | None = None, path: Path | None = None,
     # a check that reads a key already reported (absent from ``out``) is skipped; the others still run
     acoustic = SCENES[scene].acoustic if scene is not None else None
     checks = [_check_options, _check_intervals, lambda o: _check_dt(o, acoustic),
-              lambda o: _check_hooks(o, schema, path)]
+              lambda o: _check_hook_syntax(o, schema, path, hooks, allow_outside_hooks)]
     if scene is not None:
         checks.insert(1, SCENES[scene].check)
     checked = {sec: _Reported(keys) for sec, keys in out.items()}
@@ -319,20 +436,33 @@ def validate(raw: dict, overrides: dict | None = None, path: Path | None = None,
         raise CaseError(problems)
     if overrides:
         text = text + "\n# --set overrides\n" + "\n".join(f"# {k} = {v!r}" for k, v in overrides.items())
-    return Case(out, path, text, schema)
+    case = Case(out, path, text, schema, hooks_enabled=hooks, allow_outside_hooks=allow_outside_hooks)
+    if hooks:  # last: the hooks file runs only for a case that is otherwise valid
+        problems = _check_hook_functions(case)
+        if problems:
+            raise CaseError(problems)
+    return case
 
 
-def load_case(path, overrides: dict | None = None) -> Case:
-    """Read, override and validate a case file."""
+def load_case(path, overrides: dict | None = None, *, allow_outside_hooks: bool = False, hooks: bool = True) -> Case:
+    """Read, override and validate a case file (the keywords as in :func:`validate`)."""
     path = Path(path)
+    if path.is_dir():
+        raise CaseError(f"case file {path} is a directory, not a TOML file")
     if not path.is_file():
         raise CaseError(f"case file not found: {path}")
-    text = path.read_text()
+    try:
+        text = path.read_bytes().decode("utf-8")  # TOML is UTF-8 whatever the locale
+    except UnicodeDecodeError as exc:
+        raise CaseError(f"{path.name}: not UTF-8 text (byte {exc.start}: {exc.object[exc.start:exc.start + 1]!r}); "
+                        "a case file is TOML, which is UTF-8") from exc
+    except OSError as exc:
+        raise CaseError(f"{path}: cannot read the case file: {exc.strerror or exc}") from exc
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"{path.name}: malformed TOML: {exc}") from exc
-    return validate(raw, overrides, path, text)
+    return validate(raw, overrides, path, text, allow_outside_hooks=allow_outside_hooks, hooks=hooks)
 
 
 def parse_overrides(items, problems: list | None = None) -> dict:

@@ -9,14 +9,14 @@ its builder; `SCENES` is the registry the case validation reads.
 from __future__ import annotations
 
 from warpsph.scenes.base import Scene, SceneType
-from warpsph.scenes.beam import beam_acoustic, beam_check, beam_schema, build_beam
+from warpsph.scenes.beam import BEAM_FORMULAS, beam_acoustic, beam_check, beam_schema, build_beam
 from warpsph.scenes.rings import build_rings, rings_check, rings_schema
 from warpsph.scenes.wedge import WEDGE
 from warpsph.sim.layout import morton_order
 
 __all__ = ["SCENES", "Scene", "SceneType", "build_scene"]
 
-SCENES = {"beam": SceneType(beam_schema(), beam_check, build_beam, beam_acoustic),
+SCENES = {"beam": SceneType(beam_schema(), beam_check, build_beam, beam_acoustic, BEAM_FORMULAS),
           "rings": SceneType(rings_schema(), rings_check, build_rings),
           "wedge": WEDGE}
 

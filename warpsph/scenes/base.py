@@ -63,12 +63,15 @@ class Scene:
 @dataclass(frozen=True)
 class SceneType:
     """A scene as the case validation and the runner see it: its case keys, its check of the validated data
-    (a list of problems), its builder ``(case, device) -> Scene`` and, optionally, its acoustic estimate."""
+    (a list of problems), its builder ``(case, device) -> Scene``, optionally its acoustic estimate, and its
+    named built-in formulas: {hook key: {name: function}}, which a hook key may name instead of a function
+    in case.hooks (so that a shipped case needs no code)."""
 
     schema: dict
     check: Callable[[dict], list]
     build: Callable
     acoustic: Callable[[dict], tuple] | None = None  # validated data -> (h [m], fastest wave speed [m/s])
+    formulas: dict = field(default_factory=dict)
 
 
 def solid_material_keys():

@@ -26,11 +26,38 @@ def beam_schema():
             "clamp_layers": Key(int, 0, lambda v: v >= 0, ">= 0", "layers of clamp particles; 0 = cover the support 2h"),
         },
         "initial": {
-            "velocity": Key(str, "", doc="hook function (x, case) -> (n, 2) velocity; empty = at rest", hook=True),
+            "velocity": Key(str, "", rule="empty, or first_mode (built-in)",
+                            doc="initial velocity of the free particles: empty = at rest; \"first_mode\" = the "
+                            "built-in first bending mode U_y = xi c f(x) / f(L), c = sqrt(E / rho), f the cantilever's "
+                            "mode shape of wave number initial.k (SPEC 7.1); any other name = a function (x, case) -> "
+                            "(n, 2) velocity [m/s] in case.hooks (a built-in's name wins over a hook's)", hook=True),
             "xi": Key(float, -65e-6, doc="velocity amplitude factor"),
             "k": Key(float, 3.75, check=pos, rule="> 0", doc="mode wave number [rad/m]"),
         },
     }
+
+
+def mode_shape(x, k, L):
+    """The cantilever's bending mode shape f(x) of wave number k on length L (clamped at x = 0)."""
+    kL = k * L
+    return (np.cos(kL) + np.cosh(kL)) * (np.cosh(k * x) - np.cos(k * x)) + (np.sin(kL) - np.sinh(kL)) * (
+        np.sinh(k * x) - np.sin(k * x)
+    )
+
+
+def first_mode_velocity(x, case):
+    """The built-in ``initial.velocity = "first_mode"``: U_y = xi c f(x) / f(L), c = sqrt(E / rho), at the
+    (n, 2) positions ``x`` [m]; (n, 2) velocities [m/s]. The same operations, in the same order, as
+    cases/beam_hooks.py, so the two give the same floats (tests/unit/test_hooks.py)."""
+    c = np.sqrt(case["material.youngs_modulus"] / case["material.density"])
+    L, k = case["geometry.length"], case["initial.k"]
+    v = np.zeros_like(x)
+    v[:, 1] = case["initial.xi"] * c * mode_shape(x[:, 0], k, L) / mode_shape(L, k, L)
+    return v
+
+
+#: the beam's named built-in formulas (`SceneType.formulas`)
+BEAM_FORMULAS = {"initial.velocity": {"first_mode": first_mode_velocity}}
 
 
 def beam_check(d):
@@ -86,16 +113,23 @@ def build_beam(case, device) -> Scene:
     model = Model(x0=x, mass=mass, material=np.zeros(n, np.int32), kind=kind, v_prescribed=np.zeros((n, 2)),
                   materials=[mat], dx=dx, h=h, walls=walls, ghost_capacity=capacity, device=device)
 
+    # the built-in or the hook that initial.velocity names; none for an empty key, and none for a hook when
+    # hooks are off (a resumed run: its velocities come from the checkpoint)
     v = np.zeros((n, 2))
-    if case["initial.velocity"]:
-        fn = case.hook("initial.velocity")
+    fn = case.formula("initial.velocity")
+    if fn is not None:
         free = kind == FREE
+        name = case["initial.velocity"]
         try:
             vf = np.asarray(fn(x[free], case), dtype=np.float64)
-        except Exception as exc:
-            raise CaseError(f"initial.velocity: hook {case['initial.velocity']!r} failed: {exc}") from exc
+        except CaseError:  # a hook's own failure, reported by Case.hook
+            raise
+        except (TypeError, ValueError) as exc:  # a return value that is no array of numbers
+            raise CaseError(f"initial.velocity: {name!r} must return a finite ({int(free.sum())}, 2) array: "
+                            f"{exc}") from exc
         if vf.shape != (int(free.sum()), 2) or not np.all(np.isfinite(vf)):
-            raise CaseError(f"initial.velocity: hook must return a finite ({int(free.sum())}, 2) array, got shape {vf.shape}")
+            raise CaseError(f"initial.velocity: {name!r} must return a finite ({int(free.sum())}, 2) array, "
+                            f"got shape {vf.shape}")
         v[free] = vf
 
     tip = np.flatnonzero(col == nx - 1)
