@@ -37,8 +37,9 @@ def beam_solver(resolution, label, device, use_graph, skin=SKIN, lanes=1, order=
     acoustic CFL limit. The quadratic fit runs at its stability limit cfl = 0.2 (0.1 with the extrapolated integrator).
     """
     scheme, muscl, gradient, momentum = parse_variant(label)
-    o = {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl,
-         "solver.gradient": gradient, "solver.momentum": momentum,
+    # the paper's formulation as the base (CFL 0.3, particle clamp), the variant's options set explicitly
+    o = {"solver.formulation": "paper", "geometry.resolution": resolution, "solver.scheme": scheme,
+         "solver.muscl": muscl, "solver.gradient": gradient, "solver.momentum": momentum,
          "solver.particle_order": {"morton": "morton", "lattice": "scene"}[order]}
     if gradient == "quadratic":
         o["solver.cfl"] = quadratic_max_cfl(build.get("integrator", "midpoint"))

@@ -25,3 +25,7 @@ class Key:
     rule: str = ""  # what check demands, for the message
     doc: str = ""
     hook: bool = False  # a non-empty value names a function in the case's hooks file
+
+
+#: the default of a key that ``solver.formulation`` sets (`warpsph.schemes.base.FORMULATIONS`, a scene's presets)
+FROM_FORMULATION = "(solver.formulation)"

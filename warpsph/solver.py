@@ -127,7 +127,7 @@ def option_problems(scheme: str, muscl: str = "none", gradient: str = "linear", 
                             "takes the gradients of the previous step's one evaluation)")
         elif gradient != "linear":
             problems.append("solver.midpoint_gradients = 'previous_step' takes solver.gradient = 'linear' (the "
-                            "quadratic fit's K_i enters the pair weight)")
+                            "quadratic fit's K_i enters the pair weight; solver.formulation = 'paper' has it)")
     if cfl is not None and gradient == "quadratic" and cfl > quadratic_max_cfl(integrator):
         limit = quadratic_max_cfl(integrator)
         stepper = "" if limit == QUADRATIC_MAX_CFL else " and solver.integrator = 'extrapolated'"

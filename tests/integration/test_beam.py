@@ -18,8 +18,11 @@ ROOT = Path(__file__).resolve().parents[2]
 BEAM = ROOT / "cases" / "beam.toml"
 
 
-def _run(tmp_path, device, **over):
+def _run(tmp_path, device, formulation="paper", **over):
+    """A coarse beam run; ``formulation=None`` leaves the case's own (the accurate one)."""
     base = {"geometry.resolution": 6, "time.end": 0.0145, "time.probe_interval": 2e-5, "time.progress_interval": 1e9}
+    if formulation is not None:
+        base["solver.formulation"] = formulation
     base.update(over)
     case = warpsph.load_case(BEAM, base)
     out = tmp_path / "beam.h5"
@@ -34,7 +37,7 @@ def test_delta_beam_oscillates_near_thin_plate_period(tmp_path, device):
     # Measured at H/dx = 6: +26 % (first-order boundary error ~0.9 h/H; docs/results.md, 'Paper formulation').
     # The bound catches a wrong stiffness (half the shear modulus gives > +35 %) or a dead beam.
     assert m["crossings"] >= 2
-    assert 0.0 < m["period_error"] < 0.30
+    assert 0.20 < m["period_error"] < 0.30  # the paper's formulation fails the default's 3 % bound below
     assert m["amplitude_ratio_per_period"] > 0.9  # oscillates, not damped out
     # the root moment builds up with the theory's sign and order of magnitude
     assert 0.7 < m["moment_peak_ratio_first_half_period"] < 1.5
@@ -50,16 +53,18 @@ def test_delta_beam_oscillates_near_thin_plate_period(tmp_path, device):
 
 
 @pytest.mark.parametrize("scheme,muscl", [("delta", "none"), ("riemann_p", "pu"), ("riemann_sigma", "test1")])
-def test_consistent_quadratic_beam_within_three_percent(tmp_path, device, scheme, muscl):
-    """The quadratic gradient fit with the energy-consistent sums and the ghost clamp (docs/PHYSICS.md).
+def test_default_beam_is_the_accurate_formulation_within_three_percent(tmp_path, device, scheme, muscl):
+    """The case's default formulation ("accurate"): the quadratic gradient fit with the energy-consistent sums and
+    the ghost clamp at CFL 0.2 (docs/PHYSICS.md).
     Measured at H/dx = 6 (CPU; docs/results.md, 'Accurate formulation'): delta +1.89 %, riemann_p+pu
     +1.10 %, riemann_sigma+test1 +1.62 %, against +21 % for the paper's sums with the same clamp and +6.6 %
     with the particle clamp; the 3 % bound fails for either. For riemann_sigma+test1 it also fails with eq. 45's
     correction weighted by S^-1 grad W instead of the fit's pair weight (the run blows up) or with
     linear-fit MUSCL stress slopes (-6.9 %)."""
-    case, res, out = _run(tmp_path, device, **{"solver.scheme": scheme, "solver.muscl": muscl,
-                                               "solver.gradient": "quadratic", "solver.momentum": "consistent",
-                                               "solver.cfl": 0.2, "geometry.clamp": "ghosts", "time.end": 0.0095})
+    case, res, out = _run(tmp_path, device, formulation=None,
+                          **{"solver.scheme": scheme, "solver.muscl": muscl, "time.end": 0.0095})
+    assert (case["solver.formulation"], case["solver.gradient"], case["solver.momentum"], case["solver.cfl"],
+            case["geometry.clamp"]) == ("accurate", "quadratic", "consistent", 0.2, "ghosts")
     assert res.status == "ok"
     m = report(out)
     assert m["scheme"].endswith("[quadratic,consistent]")

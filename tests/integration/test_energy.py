@@ -78,7 +78,8 @@ def _bent_beam(device, moment):
     import warpsph
     from warpsph.scenes.beam import build_beam
 
-    case = warpsph.load_case(Path(__file__).resolve().parents[2] / "cases" / "beam.toml", {"geometry.resolution": 6})
+    case = warpsph.load_case(Path(__file__).resolve().parents[2] / "cases" / "beam.toml",
+                             {"geometry.resolution": 6, "solver.formulation": "paper"})  # the particle clamp
     scene = build_beam(case, device)
     m = scene.model
     n = m.n_real

@@ -139,7 +139,8 @@ def test_energy_detector_does_not_apply_to_the_driven_wedge(wagner_run):
     assert e.max() > 1.1 * e[0]  # the growth that the detector reads as energy creation
     a = assess_file(wagner_run)
     (energy,) = [x for x in a.findings if x.detector == "energy_growth"]
-    assert not energy.failed and math.isnan(energy.value) and "not applicable" in energy.detail
+    assert not energy.failed and not energy.applicable and math.isnan(energy.value)
+    assert "prescribed particles move" in energy.detail
     assert a.healthy, a.failed_detectors
 
 

@@ -208,7 +208,8 @@ def test_assess_file_passes_healthy_and_fails_broken_run(tmp_path):
 
 
 def _short_run(tmp_path, scheme, end):
-    case = warpsph.load_case(BEAM, {"geometry.resolution": 6, "solver.scheme": scheme, "time.end": end,
+    case = warpsph.load_case(BEAM, {"geometry.resolution": 6, "solver.formulation": "paper", "solver.scheme": scheme,
+                                    "time.end": end,
                                     "time.snapshot_interval": end / 4, "time.progress_interval": 1e9,
                                     "time.probe_interval": 2e-5})
     out = tmp_path / f"{scheme}.h5"

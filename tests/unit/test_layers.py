@@ -35,18 +35,27 @@ def _modules():
         yield name, ast.parse(f.read_text())
 
 
+def _in_functions(tree) -> set:
+    """ids of the nodes inside a function body (a module-level ``try``/``if`` import is still module level)."""
+    inside = set()
+    for fn in ast.walk(tree):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            inside.update(id(n) for n in ast.walk(fn) if n is not fn)
+    return inside
+
+
 def _imports(tree):
     """(warpsph module, lineno, at module level) of every import of this package."""
-    top = {id(n) for n in tree.body}
+    inner = _in_functions(tree)
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "warpsph":
-            yield node.module, node.lineno, id(node) in top
+            yield node.module, node.lineno, id(node) not in inner
         elif isinstance(node, ast.Import):
             for alias in node.names:
                 if alias.name.split(".")[0] == "warpsph":
-                    yield alias.name, node.lineno, id(node) in top
+                    yield alias.name, node.lineno, id(node) not in inner
         elif isinstance(node, ast.ImportFrom) and node.level:
-            yield "relative", node.lineno, id(node) in top
+            yield "relative", node.lineno, id(node) not in inner
 
 
 def test_imports_point_down_and_are_module_level():

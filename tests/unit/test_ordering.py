@@ -62,7 +62,7 @@ def test_permuted_model_keeps_ids_and_rejects_non_permutations():
 
 
 def _beam_case(order, **extra):
-    o = {"geometry.resolution": 4, "geometry.clamp": "ghosts", "solver.scheme": "riemann_sigma",
+    o = {"solver.formulation": "paper", "geometry.resolution": 4, "geometry.clamp": "ghosts", "solver.scheme": "riemann_sigma",
          "solver.muscl": "test1", "solver.particle_order": order, "time.progress_interval": 1e9}
     return warpsph.load_case(BEAM, {**o, **extra})
 

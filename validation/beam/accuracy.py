@@ -37,7 +37,8 @@ def all_variants():
 def overrides(variant: str, resolution: int, end: float, clamp: str, fast_math: bool = False,
               integrator: str = "midpoint", gradients: str = "fresh") -> dict:
     scheme, muscl, gradient, momentum = parse_variant(variant)
-    o = {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl,
+    # the paper's formulation as the base (CFL 0.3), every option the variant names set explicitly
+    o = {"solver.formulation": "paper", "geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl,
          "solver.gradient": gradient, "solver.momentum": momentum, "time.end": end, "time.snapshot_interval": 0.0,
          "time.progress_interval": 60.0, "geometry.clamp": clamp}
     if gradient == "quadratic":

@@ -108,7 +108,7 @@ def main():
     spec = {"case": BEAM, "device": args.device, "output": Path(args.output), "max_wall_s": 170.0}
     (spec["output"] / "runs").mkdir(parents=True, exist_ok=True)
     log = (lambda m: print(m, file=sys.stderr, flush=True)) if args.verbose else (lambda m: None)
-    base = {"geometry.resolution": args.resolution, "time.end": args.end, "time.snapshot_interval": args.end / 10,
+    base = {"solver.formulation": "paper", "geometry.resolution": args.resolution, "time.end": args.end, "time.snapshot_interval": args.end / 10,
             "time.progress_interval": 0.5, "time.probe_interval": 1e-5, "time.dt_beyond_cfl": True}
     if args.midpoint_gradients != "fresh":
         base["solver.midpoint_gradients"] = args.midpoint_gradients

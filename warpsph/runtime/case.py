@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from warpsph.schema import CaseError, Key
+from warpsph.schema import FROM_FORMULATION, CaseError, Key
 
 try:
     import tomllib
@@ -34,7 +34,7 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from warpsph.scenes import SCENES
-from warpsph.schemes.base import GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS
+from warpsph.schemes.base import FORMULATIONS, GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, formulation_options
 from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS, option_problems
 
 
@@ -53,6 +53,9 @@ def _file_name(v):
 def _growth(v):
     return v == 0 or v > 1
 
+
+#: the default of solver.formulation: the scene's (`SceneType.formulation`)
+FROM_SCENE = "(the scene's)"
 
 COMMON = {
     "case": {
@@ -77,15 +80,22 @@ COMMON = {
     "solver": {
         "scheme": Key(str, "delta", lambda v: v in MUSCL_OPTIONS, "one of " + ", ".join(MUSCL_OPTIONS)),
         "muscl": Key(str, "none", doc="MUSCL option: none | pu (riemann_p) | test1, test2 (riemann_sigma)"),
-        "gradient": Key(str, "linear", lambda v: v in GRADIENT_OPTIONS, "one of " + ", ".join(GRADIENT_OPTIONS),
+        "formulation": Key(str, FROM_SCENE, lambda v: v in FORMULATIONS, "one of " + ", ".join(FORMULATIONS),
+                           "the defaults of solver.gradient, solver.momentum, solver.cfl and the beam's geometry.clamp: "
+                           "accurate (quadratic, consistent, the quadratic fit's CFL limit, ghost clamp) | paper (the "
+                           "paper's equations: linear, paper, 0.3, particle clamp); by default the scene's (beam: "
+                           "accurate; rings, wedge: paper, where the quadratic fit was measured unstable)"),
+        "gradient": Key(str, FROM_FORMULATION, lambda v: v in GRADIENT_OPTIONS, "one of " + ", ".join(GRADIENT_OPTIONS),
                         "renormalised-gradient fit: linear (eq. 19-20) | quadratic (docs/PHYSICS.md)"),
-        "momentum": Key(str, "paper", lambda v: v in MOMENTUM_OPTIONS, "one of " + ", ".join(MOMENTUM_OPTIONS),
+        "momentum": Key(str, FROM_FORMULATION, lambda v: v in MOMENTUM_OPTIONS, "one of " + ", ".join(MOMENTUM_OPTIONS),
                         "central sums: paper (eq. 16-17, 28-29, 42-43) | consistent (docs/PHYSICS.md)"),
         "alpha": Key(float, 0.5, lambda v: 0 <= v <= 1, "in [0, 1] (the time step covers the viscous limit up to 1)",
                      "delta-SPH artificial viscosity"),
         "delta": Key(float, 0.1, lambda v: 0 <= v <= 1, "in [0, 1] (the time step covers the diffusive limit up to 1)",
                      "delta-SPH density diffusion"),
-        "cfl": Key(float, 0.3, lambda v: 0 < v <= 1.0, "in (0, 1]", "Courant number on c_l + |U|"),
+        "cfl": Key(float, FROM_FORMULATION, lambda v: 0 < v <= 1.0, "in (0, 1]",
+                   "Courant number on c_l + |U| (solver.formulation: accurate 0.2, or 0.1 with the extrapolated "
+                   "integrator; paper 0.3)"),
         "h_over_dx": Key(float, 1.5, lambda v: 1.0 <= v <= 3.0, "in [1, 3]", "smoothing length / spacing"),
         "midpoint_gradients": Key(str, "fresh", lambda v: v in MIDPOINT_GRADIENTS, "one of " + ", ".join(MIDPOINT_GRADIENTS),
                                   "fresh (the renormalisation pass at every evaluation) | step_start (the midpoint "
@@ -377,6 +387,23 @@ class _Reported(dict):
         raise _AlreadyReported(key)
 
 
+def _apply_formulation(out: dict, scene_type) -> None:
+    """Replace every ``FROM_FORMULATION`` default by the value ``solver.formulation`` gives it (the scene's own
+    formulation where the case names none). A key the case sets keeps its value; with a formulation or an
+    integrator already reported as bad, the paper's values and the midpoint's stand in."""
+    s = out["solver"]
+    if s.get("formulation") == FROM_SCENE:
+        s["formulation"] = scene_type.formulation if scene_type is not None else "paper"
+    formulation = s.get("formulation", "paper")
+    preset = formulation_options(formulation, s.get("integrator", "midpoint"))
+    if scene_type is not None:
+        preset.update(scene_type.presets.get(formulation, {}))
+    for dotted, value in preset.items():
+        sec, key = dotted.split(".", 1)
+        if out.get(sec, {}).get(key) == FROM_FORMULATION:
+            out[sec][key] = value
+
+
 def _check_options(out: dict) -> list:
     """How the solver options combine (`solver.option_problems`, the one copy of those rules)."""
     s = out["solver"]
@@ -419,6 +446,8 @@ def validate(raw: dict, overrides: dict | None = None, path: Path | None = None,
         out[sec] = {}
         given = data.get(sec)
         _check_section(sec, given if isinstance(given, dict) or given is None else {}, keys, out[sec], problems)
+
+    _apply_formulation(out, SCENES[scene] if scene is not None else None)
 
     # a check that reads a key already reported (absent from ``out``) is skipped; the others still run
     acoustic = SCENES[scene].acoustic if scene is not None else None

@@ -16,7 +16,10 @@ from warpsph.sim.layout import morton_order
 
 __all__ = ["SCENES", "Scene", "SceneType", "build_scene"]
 
-SCENES = {"beam": SceneType(beam_schema(), beam_check, build_beam, beam_acoustic, BEAM_FORMULAS),
+#: the beam defaults to the accurate formulation with the ghost clamp; the rings and the wedge to the paper's,
+#: since the quadratic fit was measured unstable on both impacts (docs/results.md, 'Accurate formulation')
+SCENES = {"beam": SceneType(beam_schema(), beam_check, build_beam, beam_acoustic, BEAM_FORMULAS, "accurate",
+                            {"accurate": {"geometry.clamp": "ghosts"}, "paper": {"geometry.clamp": "particles"}}),
           "rings": SceneType(rings_schema(), rings_check, build_rings),
           "wedge": WEDGE}
 

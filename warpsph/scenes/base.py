@@ -65,13 +65,18 @@ class SceneType:
     """A scene as the case validation and the runner see it: its case keys, its check of the validated data
     (a list of problems), its builder ``(case, device) -> Scene``, optionally its acoustic estimate, and its
     named built-in formulas: {hook key: {name: function}}, which a hook key may name instead of a function
-    in case.hooks (so that a shipped case needs no code)."""
+    in case.hooks (so that a shipped case needs no code), and its default ``solver.formulation`` with the scene
+    keys each formulation sets."""
 
     schema: dict
     check: Callable[[dict], list]
     build: Callable
     acoustic: Callable[[dict], tuple] | None = None  # validated data -> (h [m], fastest wave speed [m/s])
     formulas: dict = field(default_factory=dict)
+    #: ``solver.formulation`` when the case does not name one: the most accurate one measured stable on the scene
+    formulation: str = "paper"
+    #: {formulation: {case key: value}}: the scene's own keys each formulation sets (the beam's clamp)
+    presets: dict = field(default_factory=dict)
 
 
 def solid_material_keys():

@@ -9,7 +9,7 @@ import numpy as np
 
 from warpsph.physics.smoothing import SUPPORT
 from warpsph.scenes.base import STRAIN_ENERGY, Probe, Scene, beam_material, solid_material_keys
-from warpsph.schema import CaseError, Key
+from warpsph.schema import FROM_FORMULATION, CaseError, Key
 from warpsph.sim.model import FREE, PRESCRIBED, Material, Model, Wall
 
 
@@ -22,7 +22,9 @@ def beam_schema():
             "length": Key(float, check=pos, rule="> 0", doc="free length L [m]"),
             "thickness": Key(float, check=pos, rule="> 0", doc="thickness H [m]"),
             "resolution": Key(int, check=lambda v: v >= 2, rule=">= 2", doc="particles across the thickness, H/dx"),
-            "clamp": Key(str, "particles", lambda v: v in ("particles", "ghosts"), "particles or ghosts"),
+            "clamp": Key(str, FROM_FORMULATION, lambda v: v in ("particles", "ghosts"), "particles or ghosts",
+                         "particles: a motionless clamp block at x < 0; ghosts: a no-slip ghost wall at x = 0 "
+                         "(solver.formulation: accurate ghosts, paper particles)"),
             "clamp_layers": Key(int, 0, lambda v: v >= 0, ">= 0", "layers of clamp particles; 0 = cover the support 2h"),
         },
         "initial": {

@@ -42,6 +42,20 @@ QUADRATIC_MAX_CFL = 0.2  #: measured stability limit of the quadratic fit with t
 QUADRATIC_MAX_CFL_EXTRAPOLATED = 0.1
 
 
+#: the named sets of consistency options (docs/PHYSICS.md): "accurate", the most accurate measured on the beam
+#: (quadratic gradient fit, energy-consistent sums, at the quadratic fit's Courant limit), and "paper", the
+#: paper's equations (linear fit eq. 19-20, the paper's sums, CFL 0.3). ``None``: the stepper's limit.
+FORMULATIONS = {
+    "accurate": {"solver.gradient": "quadratic", "solver.momentum": "consistent", "solver.cfl": None},
+    "paper": {"solver.gradient": "linear", "solver.momentum": "paper", "solver.cfl": 0.3},
+}
+
+
+def formulation_options(formulation: str, integrator: str = "midpoint") -> dict:
+    """{case key: value} of ``formulation`` (`FORMULATIONS`) under ``integrator``."""
+    return {k: (quadratic_max_cfl(integrator) if v is None else v) for k, v in FORMULATIONS[formulation].items()}
+
+
 def quadratic_max_cfl(integrator: str) -> float:
     """The largest Courant number the quadratic fit is run at with ``integrator`` (solver.integrator)."""
     return QUADRATIC_MAX_CFL_EXTRAPOLATED if integrator == "extrapolated" else QUADRATIC_MAX_CFL
