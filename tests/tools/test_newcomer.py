@@ -42,9 +42,10 @@ def _cli(*args, cwd=ROOT, **kw):
 
 @pytest.fixture(scope="module")
 def short_beam(tmp_path_factory):
-    """A real beam run, H/dx = 4, 0.2 ms (far shorter than a period), snapshots at 0, 0.1 and 0.2 ms."""
+    """A real beam run, H/dx = 4, 0.2 ms (far shorter than a period), snapshots at 0, 0.1 and 0.2 ms; the
+    paper's formulation (delta, particle clamp), whose measured errors the report tests compare with."""
     out = tmp_path_factory.mktemp("beam") / "beam.h5"
-    case = warpsph.load_case(BEAM, {"geometry.resolution": 4, "time.end": 2e-4, "time.snapshot_interval": 1e-4,
+    case = warpsph.load_case(BEAM, {"solver.formulation": "paper", "geometry.resolution": 4, "time.end": 2e-4, "time.snapshot_interval": 1e-4,
                                     "time.probe_interval": 1e-5, "time.progress_interval": 1e9})
     warpsph.run(case, device="cpu", out=out, log=lambda m: None)
     return out
@@ -384,6 +385,7 @@ def test_sweep_dry_run_counts_points_and_estimates_their_cost(tmp_path, capsys):
 case = "{BEAM.as_posix()}"
 output = "{(tmp_path / 'sweep').as_posix()}"
 [set]
+"solver.formulation" = "paper"
 "time.end" = 2e-4
 "time.probe_interval" = 2e-5
 "time.progress_interval" = 1e9

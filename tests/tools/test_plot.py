@@ -22,7 +22,7 @@ from warpsph.references.wagner import wagner_keel_pressure, wagner_spray_root_pr
 from warpsph.schema import CaseError
 
 ROOT = Path(__file__).resolve().parents[2]
-QUIET = {"time.progress_interval": 1e9}
+QUIET = {"time.progress_interval": 1e9, "solver.formulation": "paper"}  # the titles name the paper variant
 
 
 def _run(tmp, name, overrides):

@@ -2,6 +2,7 @@
 limit, thin-plate theory and its own mesh convergence."""
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -77,3 +78,21 @@ def test_richardson_recovers_a_power_law():
     value, order = richardson(seq)
     assert value == pytest.approx(T, rel=1e-12)
     assert order == pytest.approx(p, rel=1e-10)
+
+
+def test_the_beam_report_states_the_error_against_the_fem_period():
+    """`warpsph report` gives the period error against the converged FEM period of the case's own cantilever
+    (geometry and material from the run's case), besides the thin-plate one."""
+    import warpsph
+    from warpsph.analysis.report import _fem_error
+
+    case = warpsph.load_case(Path(__file__).resolve().parents[2] / "cases" / "beam.toml",
+                             {"material.youngs_modulus": 100e9, "geometry.length": 0.4})
+    m = {"period_s": 9.0e-3, "not_measured": {}}
+    _fem_error(m, case.data)
+    T = cantilever_period(0.4, 0.04, 7800.0, 100e9, 0.3)
+    assert m["fem_period_s"] == pytest.approx(T, rel=1e-12)
+    assert m["period_error_fem"] == pytest.approx(9.0e-3 / T - 1.0, rel=1e-12)
+    m = {"period_s": None, "not_measured": {"period_error": "too short"}}
+    _fem_error(m, case.data)
+    assert m.get("period_error_fem") is None and m["not_measured"]["period_error_fem"] == "too short"

@@ -16,6 +16,7 @@ reason under ``not_measured``; every report has the run's ``state`` (``ok``, ``f
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 
@@ -25,6 +26,11 @@ import numpy as np
 from warpsph.analysis.wedge import references as wedge_references
 from warpsph.analysis.wedge import summary as wedge_summary
 from warpsph.references.beam_theory import BeamTheory
+
+try:  # the FEM reference needs scikit-fem (a dependency; a bare CUDA host may lack it)
+    from warpsph.references.fem import cantilever_period
+except ImportError as exc:  # pragma: no cover - exercised where scikit-fem is absent
+    cantilever_period, FEM_MISSING = None, f"scikit-fem is not installed ({exc})"
 from warpsph.schema import CaseError
 from warpsph.schemes.base import variant_label
 
@@ -83,7 +89,8 @@ AGREEMENT = 0.005
 #: every key of a beam report (``None`` where not measured)
 BEAM_KEYS = ("scene", "file", "scheme", "variant", "clamp", "resolution", "h_over_dx", "device", "n_particles",
              "n_steps", "dt", "wall_time_s", "status", "state", "complete", "t_reached_s", "t_end_s", "reference",
-             "theory_period_s", "run_length_s", "crossings", "period_s", "period_error", "expected_period_error",
+             "theory_period_s", "fem_period_s", "run_length_s", "crossings", "period_s", "period_error",
+             "period_error_fem", "expected_period_error",
              "expected_source", "expected_note", "period_error_as_expected", "peaks_m", "amplitude_ratio_per_period",
              "amplitude_ratio_two_periods", "theory_tip_amplitude_m", "moment_rms_error", "moment_max_error",
              "moment_peak_ratio_first_half_period", "not_measured")
@@ -244,6 +251,7 @@ def beam_report(path) -> dict:
     m["clamp"] = geo.get("clamp", "particles")
     m["h_over_dx"] = s.get("h_over_dx", MEASURED_AT_H_OVER_DX)
     m["reference"] = BEAM_REFERENCE
+    _fem_error(m, case)
     known = expected_period_error(m["variant"], m["clamp"], m["resolution"], m["h_over_dx"])
     if known is not None:
         m["expected_period_error"], where, m["expected_note"] = known
@@ -261,6 +269,27 @@ def beam_report(path) -> dict:
                 f" at h/dx = {m['h_over_dx']:g} (measured at {MEASURED_AT_H_OVER_DX:g})"
                 if not math.isclose(m["h_over_dx"], MEASURED_AT_H_OVER_DX) else f" at H/dx = {m['resolution']}"))
     return m
+
+
+@functools.lru_cache(maxsize=32)
+def fem_period(length: float, thickness: float, density: float, youngs_modulus: float, poisson_ratio: float) -> float:
+    """The converged plane-strain FEM first-mode period [s] of the clamped cantilever (`references.fem`), cached."""
+    return cantilever_period(length, thickness, density, youngs_modulus, poisson_ratio)
+
+
+def _fem_error(m: dict, case: dict) -> None:
+    """``fem_period_s`` and ``period_error_fem``: the period against the converged plane-strain FEM period of the
+    same cantilever (thin-plate theory ignores shear and rotary inertia: 0.37 % short for the seed's beam)."""
+    if cantilever_period is None:
+        m["not_measured"]["period_error_fem"] = FEM_MISSING
+        return
+    g, mat = case["geometry"], case["material"]
+    m["fem_period_s"] = fem_period(g["length"], g["thickness"], mat["density"], mat["youngs_modulus"],
+                                   mat["poisson_ratio"])
+    if m["period_s"] is not None:
+        m["period_error_fem"] = m["period_s"] / m["fem_period_s"] - 1.0
+    else:
+        m["not_measured"]["period_error_fem"] = m["not_measured"].get("period_error", "no period")
 
 
 def _none_if_nan(v):
@@ -373,6 +402,9 @@ def format_beam_report(m: dict) -> str:
              f"reference: {m['reference']}, period {m['theory_period_s'] * 1e3:.4f} ms"]
     if m["period_s"] is not None:
         lines.append(f"period (zero crossings of the tip): {_ms(m['period_s'])}, error {_pct(m['period_error'])}")
+        if m["period_error_fem"] is not None:
+            lines.append(f"against the converged plane-strain FEM period {_ms(m['fem_period_s'])} "
+                         f"(warpsph/references/fem.py): error {_pct(m['period_error_fem'])}")
     else:
         lines.append(f"period: not measured: {why['period_error']}")
     if m["expected_source"] is not None:
