@@ -25,8 +25,9 @@ ROOT = Path(__file__).resolve().parents[2]
 BEAM = str(ROOT / "cases" / "beam.toml")
 
 # A coarse beam (212 particles, ~4000 steps) with frequent outputs, shared by the restart tests.
-COARSE = ["--set", "geometry.resolution=4", "--set", "time.end=0.003", "--set", "time.snapshot_interval=5e-4",
-          "--set", "time.checkpoint_interval=1e-4"]
+# the paper's formulation: the runs' step counts and the CFL change the resume test refuses are its own
+COARSE = ["--set", "solver.formulation=paper", "--set", "geometry.resolution=4", "--set", "time.end=0.003",
+          "--set", "time.snapshot_interval=5e-4", "--set", "time.checkpoint_interval=1e-4"]
 
 
 def _errors_only(err: str):
@@ -204,7 +205,8 @@ def test_unstable_run_is_stopped_with_last_good_snapshot(capsys, tmp_path, integ
     """Unstabilised SPH blows up; the guard stops the run and keeps the last good snapshot. Under the
     extrapolated integrator the message also says how to widen its thinner stability margin."""
     out = tmp_path / "plain.h5"
-    rc = main(["run", BEAM, "--set", "geometry.resolution=4", "--set", "solver.scheme=plain", "--set", "solver.cfl=1.0",
+    rc = main(["run", BEAM, "--set", "solver.formulation=paper", "--set", "geometry.resolution=4",
+               "--set", "solver.scheme=plain", "--set", "solver.cfl=1.0",
                "--set", "time.end=0.004", "--set", "time.snapshot_interval=3e-5", "--set", f"solver.integrator={integrator}",
                "--out", str(out)])
     err = capsys.readouterr().err
@@ -412,7 +414,7 @@ def test_a_run_killed_before_its_first_scheduled_checkpoint_resumes_from_the_sta
     """With the default intervals (0: snapshots and checkpoints first and last) the start's snapshot
     comes with a checkpoint: a run killed before the end resumes from it, and ends as the uninterrupted run."""
     whole = tmp_path / "whole.h5"
-    assert main(["run", BEAM, *COARSE[:4], "--set", "time.snapshot_interval=0", "--out", str(whole)]) == 0
+    assert main(["run", BEAM, *COARSE[:6], "--set", "time.snapshot_interval=0", "--out", str(whole)]) == 0
     killed = tmp_path / "killed.h5"
     shutil.copy(whole, killed)
     with h5py.File(killed, "r+") as f:  # as if killed before the end: only the start's checkpoint
