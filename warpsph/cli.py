@@ -1,8 +1,9 @@
 """Command line (also ``python -m warpsph``)::
 
     warpsph --version
-    warpsph run CASE [--device cpu|cuda|cuda:N] [--set k=v ...] [--out FILE] [--no-graph]
-    warpsph run --resume FILE [--device ...] [--set time.end=...]
+    warpsph run CASE [--device cpu|cuda|cuda:N] [--set k=v ...] [--out FILE] [--overwrite] [--no-graph]
+                [--allow-outside-hooks] [--no-size-check]
+    warpsph run --resume FILE [--device ...] [--set time.end=...] [--no-size-check]
     warpsph report FILE [--json]
     warpsph plot FILE [--out PNG]
     warpsph view FILE [--field F] [--out GIF] [--solid]
@@ -12,9 +13,10 @@
     warpsph render FILE... [--field NAME] [--time T] --out PNG [--solid]
     warpsph stability FILE [--json]
 
-Exit codes: 0 done; 2 bad input (case, device or file: one ``warpsph: error:`` line per
-problem, all at once); 3 the run failed (guard diagnostic on stderr, ``status`` in the
-file); 4 a stability detector failed (``stability``); 128 + signal number (130 SIGINT,
+Exit codes: 0 done; 2 bad input (case, device or file, an --out that may not be written, a run
+too big for the machine: one ``warpsph: error:`` line per problem, all at once); 3 the run failed
+(guard diagnostic on stderr, ``status`` in the file) or a write to the run file failed (a full disk:
+the file keeps its last intact checkpoint); 4 a stability detector failed (``stability``); 128 + signal number (130 SIGINT,
 143 SIGTERM) interrupted after writing a checkpoint; 141 (128 + SIGPIPE) the reader of the
 output went away (``warpsph report FILE | head -1``), silently.
 """
@@ -37,7 +39,7 @@ from warpsph.analysis.stability import assess_file
 from warpsph.analysis.sweep import TABLE, dry_run, format_dry_run, load_spec, run_sweep
 from warpsph.analysis.view import view
 from warpsph.runtime.case import load_case, parse_overrides
-from warpsph.runtime.output import check_run_file
+from warpsph.runtime.output import WriteFailed, check_run_file
 from warpsph.runtime.runner import device_problems, resume, run
 from warpsph.schema import CaseError
 from warpsph.version import __version__
@@ -81,8 +83,15 @@ def _parser():
     r.add_argument("--device", help="cpu (default; with --resume: the run's device), cuda or cuda:N")
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override a case key; the value is a TOML literal, a bare word is a string")
-    r.add_argument("--out", help="output HDF5 file (default out/<case name>.h5)")
+    r.add_argument("--out", help="output HDF5 file (default out/<case name>.h5); an unfinished run there is "
+                                 "replaced, a finished run or another file only with --overwrite, the case file and "
+                                 "its hooks file never")
+    r.add_argument("--overwrite", action="store_true", help="replace a finished run or another file at --out")
     r.add_argument("--no-graph", action="store_true", help="launch kernels one by one on CUDA (no CUDA graph)")
+    r.add_argument("--allow-outside-hooks", action="store_true",
+                   help="accept a case.hooks file outside the case file's folder (it is code that runs)")
+    r.add_argument("--no-size-check", action="store_true",
+                   help="run even where the memory, file size or step count estimate is beyond the machine")
     q = sub.add_parser("report", help="what a run file measured, against which reference, and what it could not "
                                       "(beam: period and amplitude against thin-plate theory; wedge: pressures "
                                       "against Wagner; rings: what the file holds)")
@@ -137,22 +146,24 @@ def _run(args) -> int:
 
     if bool(args.case) == bool(args.resume):
         raise CaseError("run: give either a case file or --resume FILE")
-    if args.resume and args.out:
-        raise CaseError("--out: a resumed run appends to its own file; drop --out")
+    if args.resume and (args.out or args.overwrite):
+        raise CaseError("--out, --overwrite: a resumed run continues its own file; drop them")
     problems = []
     overrides = parse_overrides(args.overrides, problems)
     graph = False if args.no_graph else None
     if args.resume:  # it checks the overrides and the device against the run file, with these problems
-        result = resume(args.resume, device=args.device, overrides=overrides, use_graph=graph, problems=problems)
+        result = resume(args.resume, device=args.device, overrides=overrides, use_graph=graph, problems=problems,
+                        size_check=not args.no_size_check)
     else:
         try:
-            case = load_case(args.case, overrides)
+            case = load_case(args.case, overrides, allow_outside_hooks=args.allow_outside_hooks)
         except CaseError as exc:
             problems += exc.problems
         problems += device_problems(args.device or "cpu")
         if problems:
             raise CaseError(problems)
-        result = run(case, device=args.device or "cpu", out=args.out, use_graph=graph)
+        result = run(case, device=args.device or "cpu", out=args.out, use_graph=graph, overwrite=args.overwrite,
+                     size_check=not args.no_size_check)
     if result.signal:
         return 128 + result.signal
     return 0 if result.status == "ok" else EXIT_FAILED
@@ -276,6 +287,9 @@ def main(argv=None) -> int:
             for line in exc.problems:
                 print(f"warpsph: error: {line}", file=sys.stderr)
             return EXIT_BAD_INPUT
+        except WriteFailed as exc:
+            print(f"warpsph: error: {exc}", file=sys.stderr)
+            return EXIT_FAILED
         except KeyboardInterrupt:
             print("warpsph: interrupted", file=sys.stderr)
             return 130

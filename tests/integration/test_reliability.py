@@ -18,6 +18,7 @@ import pytest
 
 import warpsph
 from warpsph.runtime import checkpoint as ckpt
+from warpsph.runtime.output import snapshot_groups
 from warpsph.schema import CaseError
 from warpsph.cli import main
 
@@ -218,7 +219,7 @@ def test_unstable_run_is_stopped_with_last_good_snapshot(capsys, tmp_path, integ
         status = f.attrs["status"]
         assert status.startswith("failed: runaway kinetic energy") and not f.attrs["complete"]
         t_fail = float(status.split("(t = ")[1].split(" s)")[0])
-        snaps = [f["snapshots"][k] for k in sorted(f["snapshots"], key=int)]
+        snaps = snapshot_groups(f)  # the complete ones: the groups planned after the failure stay unwritten
         assert len(snaps) >= 3
         assert snaps[-1].attrs["time"] < t_fail < 0.004
         for g in snaps:
@@ -297,13 +298,13 @@ def test_sigkill_leaves_a_readable_file_that_resumes(reference, tmp_path):
     assert rc == -signal.SIGKILL
     with h5py.File(out) as f:
         assert f.attrs["status"] == "running"
-        assert f["snapshots/0/x"].shape == (212, 2) and ckpt.latest(f) is not None
+        assert f["snapshots/0/x"].shape == (f.attrs["n_particles"], 2) and ckpt.latest(f) is not None
     assert main(["run", "--resume", str(out)]) == 0
     _assert_same_run(out, reference)
 
 
 def test_reopen_drops_outputs_after_the_checkpoint(reference, tmp_path):
-    from warpsph.runtime.output import Writer
+    from warpsph.runtime.output import Writer, lock_existing
 
     path = tmp_path / "older.h5"
     shutil.copy(reference, path)
@@ -312,9 +313,9 @@ def test_reopen_drops_outputs_after_the_checkpoint(reference, tmp_path):
         older = ckpt.read_progress(f["checkpoint"]["b" if newest.name.endswith("a") else "a"])
         n_snap, n_rows = len(f["snapshots"]), f["probes/time"].shape[0]
     assert older.n_snapshots < n_snap and older.n_probe_rows < n_rows
-    Writer.reopen(path, None, older).close()
+    Writer.reopen(path, None, older, lock_existing(path, write=True)).close()
     with h5py.File(path) as f:
-        assert len(f["snapshots"]) == older.n_snapshots
+        assert len(snapshot_groups(f)) == older.n_snapshots
         assert all(f["probes"][k].shape == (older.n_probe_rows,) for k in f["probes"])
         assert f.attrs["status"] == "running" and not f.attrs["complete"]
 
@@ -419,7 +420,7 @@ def test_a_run_killed_before_its_first_scheduled_checkpoint_resumes_from_the_sta
     shutil.copy(whole, killed)
     with h5py.File(killed, "r+") as f:  # as if killed before the end: only the start's checkpoint
         newest = ckpt.latest(f)
-        del f[newest.name]
+        newest.attrs["valid"] = False
         start = ckpt.read_progress(ckpt.latest(f))
         assert start.time == 0.0 and start.step == 0 and start.n_snapshots == 1 and start.n_probe_rows == 1
         f.attrs["status"], f.attrs["complete"] = "running", False
@@ -472,3 +473,26 @@ def test_a_fixed_step_that_does_not_divide_the_probe_interval_is_flagged(tmp_pat
     warpsph.run(warpsph.load_case(BEAM, {"geometry.resolution": 4, "time.end": 1e-4, "time.dt": 2.5e-7}),
                 out=tmp_path / "dt2.h5", log=lines.append)
     assert not any("probe every" in line for line in lines)
+
+
+def test_allow_outside_hooks_and_resume_without_hooks(tmp_path, capsys):
+    """``--allow-outside-hooks`` reaches the case loader (a hooks file beside the case's folder is refused
+    without it), the hooks file is never a run's --out, and a resume imports no hooks file: it continues
+    after the hooks file is gone."""
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    shutil.copy(ROOT / "cases" / "beam_hooks.py", tmp_path / "hooks.py")
+    (sub / "beam.toml").write_text(BEAM_TEXT.replace("[case]\n", '[case]\nhooks = "../hooks.py"\n', 1))
+    args = ["run", str(sub / "beam.toml"), *COARSE[:6], "--set", "time.end=4e-5", "--set", "time.snapshot_interval=2e-5"]
+    out = tmp_path / "o.h5"
+    assert main([*args, "--out", str(out)]) == 2
+    assert "--allow-outside-hooks" in capsys.readouterr().err and not out.exists()
+    assert main([*args, "--allow-outside-hooks", "--overwrite", "--out", str(tmp_path / "hooks.py")]) == 2
+    assert "never writes over its case or hooks file" in capsys.readouterr().err
+    assert main([*args, "--allow-outside-hooks", "--set", "time.end=2e-5", "--out", str(out)]) == 0
+    (tmp_path / "hooks.py").unlink()
+    assert main(["run", "--resume", str(out), "--set", "time.end=4e-5"]) == 0
+    whole = tmp_path / "whole.h5"
+    shutil.copy(ROOT / "cases" / "beam_hooks.py", tmp_path / "hooks.py")
+    assert main([*args, "--allow-outside-hooks", "--out", str(whole)]) == 0
+    _assert_same_run(out, whole)

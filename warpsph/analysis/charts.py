@@ -32,6 +32,7 @@ import h5py
 import numpy as np
 
 from warpsph.references.beam_theory import BeamTheory
+from warpsph.runtime.output import probe_rows
 from warpsph.schema import CaseError
 from warpsph.schemes.base import parse_variant, variant_label
 
@@ -261,7 +262,8 @@ def moment_series(path):
     """(t [s], M [N m/m], x_root [m]) of a beam run file."""
     with h5py.File(path, "r") as f:
         g = f["probes"]
-        return g["time"][()], g["root_moment"][()], float(g["root_moment"].attrs["position"][0])
+        n = probe_rows(g)
+        return g["time"][:n], g["root_moment"][:n], float(g["root_moment"].attrs["position"][0])
 
 
 def moment_curves(rows, curve_label, title, out) -> Path:

@@ -17,12 +17,14 @@ The ``.pvd`` collection lists the files with the snapshot times [s] as ``timeste
 from __future__ import annotations
 
 import base64
+import sys
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import h5py
 import numpy as np
 
+from warpsph.runtime.output import snapshot_groups, snapshot_problem
 from warpsph.schema import CaseError
 
 RENAME = {"v": "velocity", "u": "displacement"}
@@ -98,10 +100,15 @@ def export_vtk(h5_path, out_dir) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     entries = []
     with h5py.File(h5_path, "r") as f:
-        if "snapshots" not in f or not len(f["snapshots"]):
+        snaps = snapshot_groups(f)  # complete ones; one whose data fail their checksums is skipped, and said
+        if not snaps:
             raise CaseError(f"export: {h5_path} holds no snapshots")
-        for key in sorted(f["snapshots"], key=int):
-            g = f["snapshots"][key]
+        for g in snaps:
+            key = g.name.rsplit("/", 1)[-1]
+            problem = snapshot_problem(g)
+            if problem is not None:
+                print(f"warpsph: warning: export: {problem}: not exported", file=sys.stderr)
+                continue
             name = f"{h5_path.stem}_{int(key):04d}.vtp"
             write_vtp(out_dir / name, g["x"][()], point_data(g))
             entries.append((float(g.attrs["time"]), name))

@@ -27,7 +27,7 @@ import numpy as np
 
 from warpsph.analysis.wedge import histories, references
 from warpsph.references.beam_theory import BeamTheory
-from warpsph.runtime.output import check_run_file
+from warpsph.runtime.output import check_run_file, probe_rows, run_attrs
 from warpsph.schema import CaseError
 
 #: probe datasets each scene's plot reads
@@ -73,9 +73,10 @@ def _read(path):
         missing = [k for k in PROBES[scene] if k not in g]
         if missing:
             raise CaseError(f"plot: {path} is a {scene} run without the probe(s) {', '.join(missing)}")
-        attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
-        t = g["time"][()]
-        values = {k: g[k][()] for k in PROBES[scene]}
+        attrs = run_attrs(f)
+        n = probe_rows(g)
+        t = g["time"][:n]
+        values = {k: g[k][:n] for k in PROBES[scene]}
         meta = {k: dict(g[k].attrs) for k in PROBES[scene]}
     return scene, data, attrs, t, values, meta
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from warpsph.runtime.output import snapshot_groups
 from warpsph.schema import CaseError
 
 FIELDS = {
@@ -80,7 +81,7 @@ def load_frame(path, field: str, time: float | None = None, title: str | None = 
     if field not in FIELDS:
         raise CaseError(f"render: unknown field {field!r}; choose one of {', '.join(FIELDS)}")
     with h5py.File(path, "r") as f:
-        g = pick_snapshot(path, list(f.get("snapshots", {}).values()), time)
+        g = pick_snapshot(path, snapshot_groups(f), time)
         unit, get = FIELDS[field]
         x, v, t = g["x"][()], np.asarray(get(g), float), float(g.attrs["time"])
         if solid and "info.n_solid" in f.attrs:

@@ -31,6 +31,7 @@ try:  # the FEM reference needs scikit-fem (a dependency; a bare CUDA host may l
     from warpsph.references.fem import cantilever_period
 except ImportError as exc:  # pragma: no cover - exercised where scikit-fem is absent
     cantilever_period, FEM_MISSING = None, f"scikit-fem is not installed ({exc})"
+from warpsph.runtime.output import probe_rows, run_attrs, snapshot_groups
 from warpsph.schema import CaseError
 from warpsph.schemes.base import variant_label
 
@@ -219,13 +220,13 @@ def run_state(attrs, t_reached: float | None, t_end: float | None) -> dict:
 
 
 def _attrs(f) -> dict:
-    return {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
+    return run_attrs(f)  # a status torn by a kill reads as missing
 
 
 def _meta(path, f, case: dict) -> dict:
     a = _attrs(f)
     g = f.get("probes")
-    t = g["time"][()] if g is not None and "time" in g else np.zeros(0)
+    t = g["time"][:probe_rows(g)] if g is not None and "time" in g else np.zeros(0)
     out = {"scene": case.get("case", {}).get("scene"), "file": str(path)}
     out.update({k: a.get(k) for k in ("scheme", "device", "n_particles", "n_steps", "dt", "wall_time_s")})
     out.update(run_state(a, float(t[-1]) if len(t) else None, case.get("time", {}).get("end")))
@@ -239,7 +240,8 @@ def beam_report(path) -> dict:
         case = json.loads(f.attrs["case_data"])
         meta = _meta(path, f, case)
         g = f["probes"]
-        t, tip, mom = g["time"][()], g["tip_deflection"][()], g["root_moment"][()]
+        n = probe_rows(g)
+        t, tip, mom = g["time"][:n], g["tip_deflection"][:n], g["root_moment"][:n]
         x_tip = float(g["tip_deflection"].attrs["position"][0])
         x_root = float(g["root_moment"].attrs["position"][0])
     m = dict.fromkeys(BEAM_KEYS)
@@ -327,18 +329,19 @@ def contents_report(path) -> dict:
         m = _meta(path, f, case)
         probes = {}
         g = f.get("probes", {})
-        t = g["time"][()] if "time" in g else np.zeros(0)
+        n = probe_rows(g) if "time" in g else 0
+        t = g["time"][:n] if "time" in g else np.zeros(0)
         for name in g:
             if name == "time":
                 continue
-            y = g[name][()]
+            y = g[name][:n]
             fin = y[np.isfinite(y)]
             probes[name] = {"unit": str(g[name].attrs.get("unit", "")),
                             "description": str(g[name].attrs.get("description", "")),
                             "first": float(y[0]) if len(y) else None, "last": float(y[-1]) if len(y) else None,
                             "min": float(fin.min()) if fin.size else None,
                             "max": float(fin.max()) if fin.size else None}
-        snaps = sorted(float(s.attrs["time"]) for s in f.get("snapshots", {}).values())
+        snaps = sorted(float(s.attrs["time"]) for s in snapshot_groups(f))
     m.update(reference=None, probe_rows=int(len(t)), probes=probes, snapshot_times_s=snaps,
              not_measured={"accuracy": f"no analytic reference for the {m['scene']} scene in warpsph"})
     return m

@@ -28,6 +28,7 @@ import numpy as np
 
 from warpsph.analysis.report import half_period_peaks, zero_crossings
 from warpsph.physics.smoothing import SUPPORT, W_numpy
+from warpsph.runtime.output import probe_rows, snapshot_groups
 from warpsph.sim.model import PRESCRIBED
 
 
@@ -286,22 +287,23 @@ def assess_file(path, thresholds: Thresholds = Thresholds(), oscillator: str = "
     with h5py.File(path, "r") as f:
         dx, h = float(f.attrs["info.dx"]), float(f.attrs["info.h"])
         g = f["probes"]
-        t = g["time"][()]
+        n = probe_rows(g)
+        t = g["time"][:n]
         names = [k for k in g if k != "time"]
-        out.findings.append(non_finite(t, np.stack([g[k][()] for k in names], axis=1)))
-        snaps = sorted(f["snapshots"].values(), key=lambda s: s.attrs["time"])
+        out.findings.append(non_finite(t, np.stack([g[k][:n] for k in names], axis=1)))
+        snaps = sorted(snapshot_groups(f), key=lambda s: s.attrs["time"])
         if "kinetic_energy" in g:
             if snaps and _driven(snaps[0]):
                 out.findings.append(not_applicable("energy_growth", thresholds.energy_factor,
                                                    "prescribed particles move and do work on the scene "
                                                    "(e.g. the wedge's supports), so its kinetic energy may grow"))
             else:
-                out.findings.append(energy_growth(t, g["kinetic_energy"][()], thresholds.reference_time,
+                out.findings.append(energy_growth(t, g["kinetic_energy"][:n], thresholds.reference_time,
                                                   thresholds.energy_factor))
         else:
             out.findings.append(not_applicable("energy_growth", thresholds.energy_factor, "no kinetic_energy probe"))
         if oscillator in g:
-            out.findings.append(amplitude_ratio(t, g[oscillator][()], thresholds.amplitude_ratio))
+            out.findings.append(amplitude_ratio(t, g[oscillator][:n], thresholds.amplitude_ratio))
         else:
             out.findings.append(not_applicable("amplitude_growth", thresholds.amplitude_ratio,
                                                f"no {oscillator} probe (an oscillator of the beam)"))

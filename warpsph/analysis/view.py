@@ -24,7 +24,7 @@ import h5py
 import numpy as np
 
 from warpsph.analysis.render import FIELDS, load_frame
-from warpsph.runtime.output import check_run_file
+from warpsph.runtime.output import check_run_file, snapshot_groups
 from warpsph.schema import CaseError
 
 FPS = 2  #: animation frames per second (runs keep a handful of snapshots)
@@ -46,7 +46,7 @@ def load_frames(path, field: str, solid: bool = False):
     if field not in FIELDS:
         raise CaseError(f"view: unknown field {field!r}; choose one of {', '.join(FIELDS)}")
     with h5py.File(path, "r") as f:
-        times = sorted(float(g.attrs["time"]) for g in f.get("snapshots", {}).values())
+        times = sorted(float(g.attrs["time"]) for g in snapshot_groups(f))
     if not times:
         raise CaseError(f"view: {path} holds no snapshots (the run stopped before it wrote any)")
     frames = [load_frame(path, field, t, solid=solid) for t in times]

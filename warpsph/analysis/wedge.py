@@ -24,7 +24,7 @@ import h5py
 import numpy as np
 
 from warpsph.schema import CaseError
-from warpsph.runtime.output import check_run_file
+from warpsph.runtime.output import check_run_file, probe_rows, run_attrs
 from warpsph.references.wagner import (static_midspan_deflection, wagner_expansion_speed, wagner_keel_pressure, wagner_spray_root_pressure)
 from warpsph.scenes.wedge import PRESSURE_X
 
@@ -32,9 +32,10 @@ from warpsph.scenes.wedge import PRESSURE_X
 def summary(path) -> dict:
     with h5py.File(path) as f:
         g = f["probes"]
-        t = g["time"][()]
-        pk, p45, w = g["keel_pressure"][()], g["pressure_x045"][()], g["midspan_deflection"][()]
-        a = f.attrs
+        n = probe_rows(g)
+        t = g["time"][:n]
+        pk, p45, w = g["keel_pressure"][:n], g["pressure_x045"][:n], g["midspan_deflection"][:n]
+        a = run_attrs(f)
         after = t >= 0
 
         def mean(lo, hi):
@@ -45,7 +46,7 @@ def summary(path) -> dict:
 
         data = json.loads(a["case_data"])
         return {
-            "file": str(path), "scheme": str(a["scheme"]), "status": str(a["status"]),
+            "file": str(path), "scheme": str(a["scheme"]), "status": str(a.get("status", "unreadable")),
             "resolution": data["geometry"]["resolution"], "model": data["geometry"]["model"],
             "n_particles": int(a["n_particles"]), "n_solid": int(a["info.n_solid"]), "n_fluid": int(a["info.n_fluid"]),
             "water_width": float(a["info.water_width"]), "water_depth": float(a["info.water_depth"]),
@@ -64,7 +65,8 @@ def summary(path) -> dict:
 def histories(path) -> dict:
     with h5py.File(path) as f:
         g = f["probes"]
-        return {k: np.round(g[k][()], 9 if k in ("time", "midspan_deflection") else 1).tolist()
+        n = probe_rows(g)
+        return {k: np.round(g[k][:n], 9 if k in ("time", "midspan_deflection") else 1).tolist()
                 for k in ("time", "keel_pressure", "pressure_x045", "midspan_deflection")}
 
 
@@ -98,8 +100,9 @@ def plot_histories(paths, png):
         s = summary(path)
         with h5py.File(path) as f:
             g = f["probes"]
-            t, series = g["time"][()] * 1e3, [g["keel_pressure"][()] / 1e6, g["pressure_x045"][()] / 1e6,
-                                              g["midspan_deflection"][()] * 1e3]
+            n = probe_rows(g)
+            t, series = g["time"][:n] * 1e3, [g["keel_pressure"][:n] / 1e6, g["pressure_x045"][:n] / 1e6,
+                                              g["midspan_deflection"][:n] * 1e3]
         lab = f"{s['scheme']}, H/dx = {s['resolution']}"
         for ax, y in zip(axes, series):
             ax.plot(t, y, color=f"C{k % 10}", linewidth=1.0, label=lab)
