@@ -3,9 +3,11 @@
 import json
 
 import h5py
+import numpy as np
 import pytest
 
 import warpsph
+from warpsph.runtime.output import case_crc
 
 pytestmark = pytest.mark.slow  # every test here runs a scene or a tool end to end
 
@@ -69,6 +71,8 @@ def test_interrupted_run_file_is_continued(long_run, tmp_path, monkeypatch):
         T = long_run.BeamTheory.from_case(data).period
         data["time"]["end"] = PERIODS * T
         f.attrs.update({"case_data": json.dumps(data), "complete": False, "status": "interrupted (SIGTERM)"})
+        # the file states the longer run it was started as, so its case checksum covers the edited data
+        f.attrs["case_crc32"] = np.int64(case_crc(str(f.attrs["case"]), f.attrs["case_data"], str(f.attrs["case_path"])))
         half = f["probes/time"][-1]
     _no_runs(monkeypatch, long_run)
     assert long_run.main(_args(tmp_path, "--variants", "delta")) == 0
