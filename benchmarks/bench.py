@@ -75,7 +75,7 @@ from warpsph.sim.layout import morton_order
 from warpsph.sim.model import FREE, Material, Model, State
 from warpsph.engine.loops import LANE_OPTIONS, LoopBuild
 from warpsph.engine.neighbours import SKIN
-from warpsph.schemes.base import MUSCL_OPTIONS, parse_variant, quadratic_max_cfl
+from warpsph.schemes.base import MUSCL_OPTIONS, parse_variant, quadratic_cfl
 from warpsph.physics.smoothing import smoothing_funcs
 from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS, Solver, compile_pair_loops, single_pass
 
@@ -138,7 +138,7 @@ def block_model(n, device, order="lattice"):
 def block_solver(model, label, skin=SKIN, lanes=1, use_graph=True, **build):
     """(solver, a, b) on ``model`` with variant ``label``, dt at the CFL limit, compiled and captured
     (``build``: the Solver's fast_math and max_registers)."""
-    cfl = quadratic_max_cfl(build.get("integrator", "midpoint")) if parse_variant(label)[2] == "quadratic" else 0.3
+    cfl = quadratic_cfl(build.get("integrator", "midpoint")) if parse_variant(label)[2] == "quadratic" else 0.3
     solver = Solver(model, variant_scheme(label), cfl=cfl, skin=skin, lanes=lanes, use_graph=use_graph, **build)
     x = model.x0.numpy().astype(np.float64)
     a = model.state(v=block_velocity(x, 0.1))

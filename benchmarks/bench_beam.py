@@ -20,7 +20,7 @@ import warpsph
 from warpsph.sim.model import State
 from warpsph.engine.neighbours import SKIN
 from warpsph.scenes import build_scene
-from warpsph.schemes.base import MUSCL_OPTIONS, parse_variant, quadratic_max_cfl
+from warpsph.schemes.base import MUSCL_OPTIONS, parse_variant, quadratic_cfl
 from warpsph.solver import Solver
 
 from benchmarks.common import at_least, device_arg, device_name, measure, output_arg, variant_or_all_arg, variant_scheme
@@ -42,7 +42,7 @@ def beam_solver(resolution, label, device, use_graph, skin=SKIN, lanes=1, order=
          "solver.muscl": muscl, "solver.gradient": gradient, "solver.momentum": momentum,
          "solver.particle_order": {"morton": "morton", "lattice": "scene"}[order]}
     if gradient == "quadratic":
-        o["solver.cfl"] = quadratic_max_cfl(build.get("integrator", "midpoint"))
+        o["solver.cfl"] = quadratic_cfl(build.get("integrator", "midpoint"))
     case = warpsph.load_case(BEAM, o)
     scene = build_scene(case, device)
     m = scene.model

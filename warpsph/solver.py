@@ -52,12 +52,12 @@ import numpy as np
 import warp as wp
 
 from warpsph.engine.boundary import Ghosts
-from warpsph.engine.integrate import Advance, launch_advance, make_advance
+from warpsph.engine.integrate import Advance, launch_advance, make_advance, make_drift, make_kick
 from warpsph.engine.loops import LoopBuild
 from warpsph.engine.neighbours import SKIN, Neighbours
 from warpsph.engine.rates import can_renormalise, launch_rates, rates_kernel
 from warpsph.engine.renormalisation import launch_renormalise, renormalise_kernel
-from warpsph.schemes.base import QUADRATIC_MAX_CFL, Scheme, quadratic_max_cfl, scheme_problems
+from warpsph.schemes.base import Scheme, quadratic_max_cfl, scheme_problems
 from warpsph.sim.fields import NEIGHBOUR_GRADIENTS, GradientRecord, PairParams, make_fields
 from warpsph.sim.layout import strided_view
 from warpsph.sim.model import Model, State
@@ -97,7 +97,8 @@ class Rates:
 
 
 MIDPOINT_GRADIENTS = ("fresh", "step_start", "previous_step")
-INTEGRATORS = ("midpoint", "extrapolated")  #: two evaluations of the rates a step, or one (module docstring)
+#: two evaluations of the rates a step, or one (the extrapolated midpoint, the leapfrog; module docstring)
+INTEGRATORS = ("midpoint", "extrapolated", "leapfrog")
 
 #: ``lanes=None`` on CUDA: (below this many real particles, lanes per particle), the first that applies;
 #: one thread each above the last. Measured on an H100 (2026-12-15), delta and
@@ -118,6 +119,13 @@ def option_problems(scheme: str, muscl: str = "none", gradient: str = "linear", 
     if midpoint_gradients not in MIDPOINT_GRADIENTS:
         return problems + [f"solver.midpoint_gradients = {midpoint_gradients!r} is unknown; choose one of "
                            f"{', '.join(MIDPOINT_GRADIENTS)}"]
+    if integrator == "leapfrog":
+        if momentum != "consistent":
+            problems.append("solver.integrator = 'leapfrog' takes solver.momentum = 'consistent' (its drift is the "
+                            "renormalised grad U of the strain rate and the continuity)")
+        if midpoint_gradients != "fresh":
+            problems.append("solver.midpoint_gradients applies to the midpoint steppers; solver.integrator = "
+                            "'leapfrog' takes 'fresh'")
     if integrator == "extrapolated" and midpoint_gradients == "step_start":
         problems.append("solver.midpoint_gradients = 'step_start' needs solver.integrator = 'midpoint' (it reuses the "
                         "gradients of a step's first evaluation; the extrapolated integrator evaluates once a step)")
@@ -130,7 +138,7 @@ def option_problems(scheme: str, muscl: str = "none", gradient: str = "linear", 
                             "quadratic fit's K_i enters the pair weight; solver.formulation = 'paper' has it)")
     if cfl is not None and gradient == "quadratic" and cfl > quadratic_max_cfl(integrator):
         limit = quadratic_max_cfl(integrator)
-        stepper = "" if limit == QUADRATIC_MAX_CFL else " and solver.integrator = 'extrapolated'"
+        stepper = f" and solver.integrator = {integrator!r}"
         problems.append(f"solver.cfl = {cfl} is above {limit}, the measured stability limit with solver.gradient = "
                         f"'quadratic'{stepper} (docs/results.md)")
     return problems
@@ -191,9 +199,11 @@ class Solver:
                  integrator: str = "midpoint"):
         problems = option_problems(scheme.name, scheme.muscl, scheme.gradient, scheme.momentum, integrator,
                                    midpoint_gradients)
+        if not fused and integrator == "leapfrog":
+            problems.append("the leapfrog's passes are fused (its kick and drift are in the pair loops)")
         if problems:
             raise ValueError("; ".join(problems))
-        #: "midpoint": two evaluations of the rates a step; "extrapolated": one (module docstring)
+        #: "midpoint": two evaluations of the rates a step; "extrapolated", "leapfrog": one (module docstring)
         self.integrator = integrator
         self.model = model
         self.scheme = scheme
@@ -251,9 +261,10 @@ class Solver:
     def pair_loops_per_step(self) -> int:
         """Pair-loop launches of a step (besides a list rebuild): 4 for the midpoint with fresh gradients,
         3 with step_start, 2 with one pass an evaluation (`single_pass`) or for the extrapolated integrator,
-        1 for it with one pass (previous_step, or `single_pass`)."""
+        1 for it with one pass (previous_step, or `single_pass`); 2 for the leapfrog (and a call of ``advance`` one
+        renormalisation pass to start and one rates pass to end)."""
         passes = 1 if self.single_pass or self.midpoint_gradients == "previous_step" else 2
-        if self.integrator == "extrapolated":
+        if self.integrator in ("extrapolated", "leapfrog"):
             return passes
         return 2 * passes - int(self.midpoint_gradients == "step_start" and not self.single_pass)
 
@@ -333,7 +344,13 @@ class Solver:
         are stored and a separate launch advances. ``check=False``: ``state_in`` was written by
         this solver's previous midpoint step (its advance set the list's flag for this step; after an
         extrapolated ``advance`` the flag is that of another state). ``next_midpoint``: the end of
-        the step also writes the extrapolated integrator's next midpoint there."""
+        the step also writes the extrapolated integrator's next midpoint there. The leapfrog's is one
+        step from and to synchronised states (its start, step and end: `leapfrog_step`)."""
+        if self.integrator == "leapfrog":
+            self.leapfrog_start(state_in, check)
+            self.leapfrog_step(state_in, state_out, first=True)
+            self.leapfrog_end(state_out)
+            return
         for evaluated, factor, out in ((state_in, 0.5, self.mid), (self.mid, 1.0, state_out)):
             adv = self._advance(state_in, evaluated, factor, out, next_midpoint if factor == 1.0 else None)
             midpoint = evaluated is self.mid
@@ -358,6 +375,65 @@ class Solver:
             self.evaluate(mid, extrapolated=True, records=records)
             launch_advance(self.scheme, self.model, adv, self.rates)
 
+    # -- the leapfrog (integrate.py) ---------------------------------------------------
+    def _list_at(self, state: State, check: bool):
+        """The neighbour list for an evaluation at ``state``'s positions, rebuilt where due (``check``: test them
+        first; else the advance that wrote them set the flag)."""
+        m, nb = self.model, self.neighbours
+        if not self._conditional:
+            self._rebuild(state, serves_midpoint=False)
+            return
+        if check:
+            nb.check(state.x, state.v, m.kind, m.v_prescribed, self.dt)
+        wp.capture_if(nb.flag, on_true=self._rebuild, state=state, serves_midpoint=False)
+
+    def _kick(self, state: State, first: bool, sync: bool, out: State):
+        key = ("kick", id(state), first, sync, id(out))
+        if key not in self._advances:
+            k = make_kick(self.model, state, state.v if first else self.mid.v, first, sync, self.dt, self.mid,
+                          out.v, self.neighbours)
+            self._advances[key] = (state, out, k)  # the states kept alive: ids unique
+        return self._advances[key][-1]
+
+    def _drift(self, out: State):
+        key = ("drift", id(out))
+        if key not in self._advances:
+            self._advances[key] = (out, make_drift(self.model, self.mid, self.dt, out))
+        return self._advances[key][-1]
+
+    def _renormalise(self, state: State, drift=None):
+        m = self.model
+        self.ghosts.fill(state, self.scheme)
+        f = self.fields(state)
+        launch_renormalise(self.scheme, self.neighbours, f, m.h, m.n_real, m.device, self.build, drift)
+        self.ghosts.mirror(f)
+
+    def _kick_pass(self, state: State, kick):
+        m = self.model
+        if kick.first == 0:  # the first step's state was filled for its renormalisation pass
+            self.ghosts.fill(state, self.scheme)
+        launch_rates(self.scheme, self.neighbours, self.fields(state), self.scratch.record, self.prm, m.kind,
+                     m.body_force, self.rates, m.n_real, m.device, self.build, kick, leapfrog=True)
+
+    def leapfrog_start(self, state: State, check: bool = True):
+        """The renormalisation pass of a synchronised ``state`` that the first `leapfrog_step` of an ``advance``
+        call kicks from (``check``: test the list at its positions)."""
+        self._list_at(state, check)
+        self._renormalise(state)
+
+    def leapfrog_step(self, state_in: State, state_out: State, first: bool):
+        """One leapfrog step (`integrate.py`): the rates pass of ``state_in`` kicks and drifts into ``mid``, the
+        renormalisation pass of ``mid`` drifts into ``state_out``. ``first``: ``state_in`` holds the synchronised
+        velocity (`leapfrog_start` ran); else the half-step velocity (as ``mid``)."""
+        self._kick_pass(state_in, self._kick(state_in, first, False, state_out))
+        self._list_at(self.mid, check=False)  # the kick tested the skin at mid's positions
+        self._renormalise(self.mid, self._drift(state_out))
+
+    def leapfrog_end(self, state: State):
+        """Synchronise ``state``'s velocity, v^n = v^{n-1/2} + dt/2 B^n (the rates pass of ``state``)."""
+        self._kick_pass(state, self._kick(state, False, True, state))
+        wp.copy(state.v, self.mid.v, count=self.model.n_real)
+
     def _double_step(self, a: State, b: State, first: bool, check: bool):
         """a -> b -> a: two steps of the integrator; ``first``: the first two of an ``advance`` call
         (the extrapolated integrator's first is a midpoint step, which has no history to need; it
@@ -365,6 +441,12 @@ class Solver:
         if self.integrator == "midpoint":
             self.step(a, b, check=check)
             self.step(b, a, check=False)
+            return
+        if self.integrator == "leapfrog":
+            if first:
+                self.leapfrog_start(a, check)
+            self.leapfrog_step(a, b, first)
+            self.leapfrog_step(b, a, False)
             return
         m1, m2 = self.mid, self.mid_next
         if first:
@@ -382,14 +464,18 @@ class Solver:
         vmax = float(np.sqrt((v.astype(np.float64) ** 2).sum(axis=1).max(initial=0.0)))
         return self.cfl * self.model.h / (self.max_cl + vmax)
 
-    def advance(self, a: State, b: State, n_steps: int):
-        """Run ``n_steps`` (even) steps; the result is in ``a`` (``b`` is scratch)."""
+    def advance(self, a: State, b: State, n_steps: int, synchronise: bool = True):
+        """Run ``n_steps`` (even) steps; the result is in ``a`` (``b`` is scratch). ``synchronise=False`` (the
+        leapfrog): leave ``a`` with the half-step velocity, for `_double_step` calls to go on from (a run's pieces
+        of one chunk); `leapfrog_end` then synchronises it."""
         if n_steps % 2:
             raise ValueError("advance() takes an even number of steps")
         pairs = n_steps // 2
         if not self.use_graph:
             for k in range(pairs):
                 self._double_step(a, b, first=k == 0, check=k == 0)
+            if self.integrator == "leapfrog" and synchronise:
+                self.leapfrog_end(a)
             return
         kinds = (True,) if self.integrator == "midpoint" else (True, False)  # the first double step, the rest
         keys = [(id(a), id(b), first) for first in kinds]
@@ -404,6 +490,8 @@ class Solver:
         self.neighbours.check(a.x, a.v, m.kind, m.v_prescribed, self.dt)
         for k in range(pairs):
             wp.capture_launch(graphs[min(k, len(graphs) - 1)])
+        if self.integrator == "leapfrog" and synchronise:
+            self.leapfrog_end(a)
 
     def _warm_up(self, like: State):
         """Compile and load every kernel (capture cannot) on throw-away copies of ``like``."""
@@ -412,8 +500,12 @@ class Solver:
         self.neighbours.flag.fill_(1)  # the rebuild kernels too, which the graph may not run
         if self.integrator == "extrapolated":
             self._double_step(s1, s2, first=True, check=True)
+        elif self.integrator == "leapfrog":
+            self._double_step(s1, s2, first=True, check=True)
+            self._double_step(s1, s2, first=False, check=False)
+            self.leapfrog_end(s1)
         else:
             self.step(s1, s2)
         wp.synchronize_device(self.model.device)
         self._fields = {k: v for k, v in self._fields.items() if k[0] not in (id(s1), id(s2))}
-        self._advances = {k: v for k, v in self._advances.items() if not {k[0], k[1], k[3]} & {id(s1), id(s2)}}
+        self._advances = {k: v for k, v in self._advances.items() if not any(x is s1 or x is s2 for x in v[:-1])}

@@ -55,21 +55,25 @@ def test_delta_beam_oscillates_near_thin_plate_period(tmp_path, device):
 @pytest.mark.parametrize("scheme,muscl", [("delta", "none"), ("riemann_p", "pu"), ("riemann_sigma", "test1")])
 def test_default_beam_is_the_accurate_formulation_within_three_percent(tmp_path, device, scheme, muscl):
     """The case's default formulation ("accurate"): the quadratic gradient fit with the energy-consistent sums and
-    the ghost clamp at CFL 0.2 (docs/PHYSICS.md).
-    Measured at H/dx = 6 (CPU; docs/results.md, 'Accurate formulation'): delta +1.89 %, riemann_p+pu
-    +1.10 %, riemann_sigma+test1 +1.62 %, against +21 % for the paper's sums with the same clamp and +6.6 %
+    the ghost clamp, stepped by the leapfrog at CFL 0.3 (docs/PHYSICS.md).
+    Measured at H/dx = 6 (CPU, 2026-12-22), against thin-plate theory / the FEM period: delta +2.11 % / +1.74 %,
+    riemann_p+pu +1.91 % / +1.55 %, riemann_sigma+test1 +1.67 % / +1.30 % (the midpoint at CFL 0.2: +1.89 %,
+    +1.10 %, +1.62 % against thin-plate theory), against +21 % for the paper's sums with the same clamp and +6.6 %
     with the particle clamp; the 3 % bound fails for either. For riemann_sigma+test1 it also fails with eq. 45's
     correction weighted by S^-1 grad W instead of the fit's pair weight (the run blows up) or with
     linear-fit MUSCL stress slopes (-6.9 %)."""
     case, res, out = _run(tmp_path, device, formulation=None,
                           **{"solver.scheme": scheme, "solver.muscl": muscl, "time.end": 0.0095})
-    assert (case["solver.formulation"], case["solver.gradient"], case["solver.momentum"], case["solver.cfl"],
-            case["geometry.clamp"]) == ("accurate", "quadratic", "consistent", 0.2, "ghosts")
+    assert (case["solver.formulation"], case["solver.gradient"], case["solver.momentum"], case["solver.integrator"],
+            case["solver.cfl"], case["geometry.clamp"]) == ("accurate", "quadratic", "consistent", "leapfrog", 0.3,
+                                                             "ghosts")
     assert res.status == "ok"
     m = report(out)
     assert m["scheme"].endswith("[quadratic,consistent]")
     assert m["crossings"] >= 2
     assert abs(m["period_error"]) < 0.03
+    if m["period_error_fem"] is not None:  # scikit-fem is a dependency; the FEM period of this beam is 7.316 ms
+        assert abs(m["period_error_fem"]) < 0.03
     assert 0.9 < m["moment_peak_ratio_first_half_period"] < 1.1
 
 

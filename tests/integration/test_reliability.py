@@ -69,14 +69,17 @@ BAD_OVERRIDES = [
     (["case.scene=bem"], "did you mean 'beam'"),
     (["case.hooks=../README.md"], "README.md is not a Python file"),
     (["solver.cfl"], "expected section.key=value"),
-    (["solver.integrator=leapfrog"], "solver.integrator = 'leapfrog': must be one of midpoint, extrapolated"),
+    (["solver.integrator=rk4"], "solver.integrator = 'rk4': must be one of midpoint, extrapolated, leapfrog"),
+    (["solver.formulation=paper", "solver.integrator=leapfrog"], "'leapfrog' takes solver.momentum = 'consistent'"),
+    (["solver.cfl=0.4"], "above 0.35, the measured stability limit with solver.gradient = 'quadratic' and "
+                         "solver.integrator = 'leapfrog'"),
     (["solver.integrator=extrapolated", "solver.midpoint_gradients=step_start"], "needs solver.integrator = 'midpoint'"),
     (["solver.midpoint_gradients=previous_step"], "'previous_step' needs solver.integrator = 'extrapolated'"),
     (["solver.integrator=extrapolated", "solver.midpoint_gradients=previous_step", "solver.gradient=quadratic",
       "solver.cfl=0.1"], "'previous_step' takes solver.gradient = 'linear'"),
     (["solver.integrator=extrapolated", "solver.gradient=quadratic", "solver.cfl=0.2"],
      "stability limit with solver.gradient = 'quadratic' and solver.integrator = 'extrapolated'"),
-    (["solver.gradient=quadratic", "solver.cfl=0.25"], "is above 0.2, the measured stability limit with solver.gradient"),
+    (["solver.integrator=midpoint", "solver.gradient=quadratic", "solver.cfl=0.25"], "is above 0.2, the measured stability limit with solver.gradient"),
 ]
 
 

@@ -6,10 +6,10 @@ from pathlib import Path
 import pytest
 
 import warpsph
-from warpsph.schemes.base import FORMULATIONS, QUADRATIC_MAX_CFL, QUADRATIC_MAX_CFL_EXTRAPOLATED
+from warpsph.schemes.base import FORMULATIONS, LEAPFROG_CFL, QUADRATIC_MAX_CFL, QUADRATIC_MAX_CFL_EXTRAPOLATED
 
 CASES = Path(__file__).resolve().parents[2] / "cases"
-KEYS = ("solver.formulation", "solver.gradient", "solver.momentum", "solver.cfl", "geometry.clamp")
+KEYS = ("solver.formulation", "solver.gradient", "solver.momentum", "solver.integrator", "solver.cfl", "geometry.clamp")
 
 
 def _beam(**over):
@@ -18,17 +18,18 @@ def _beam(**over):
 
 
 def test_the_beam_defaults_to_the_accurate_formulation():
-    assert _beam() == ("accurate", "quadratic", "consistent", QUADRATIC_MAX_CFL, "ghosts")
-    assert _beam(**{"solver.integrator": "extrapolated"})[3] == QUADRATIC_MAX_CFL_EXTRAPOLATED
+    assert _beam() == ("accurate", "quadratic", "consistent", "leapfrog", LEAPFROG_CFL, "ghosts")
+    assert _beam(**{"solver.integrator": "midpoint"})[4] == QUADRATIC_MAX_CFL
+    assert _beam(**{"solver.integrator": "extrapolated"})[4] == QUADRATIC_MAX_CFL_EXTRAPOLATED
 
 
 def test_the_paper_formulation_is_one_setting_away():
-    assert _beam(**{"solver.formulation": "paper"}) == ("paper", "linear", "paper", 0.3, "particles")
+    assert _beam(**{"solver.formulation": "paper"}) == ("paper", "linear", "paper", "midpoint", 0.3, "particles")
 
 
 def test_a_key_the_case_sets_keeps_its_value():
     assert _beam(**{"geometry.clamp": "particles", "solver.cfl": 0.15}) == (
-        "accurate", "quadratic", "consistent", 0.15, "particles")
+        "accurate", "quadratic", "consistent", "leapfrog", 0.15, "particles")
     assert _beam(**{"solver.formulation": "paper", "solver.momentum": "consistent"})[1:3] == ("linear", "consistent")
 
 
@@ -49,7 +50,7 @@ def test_every_formulation_names_valid_options():
     for name, options in FORMULATIONS.items():
         case = warpsph.load_case(CASES / "beam.toml", {"solver.formulation": name})
         for key, value in options.items():
-            assert case[key] == (QUADRATIC_MAX_CFL if value is None else value)
+            assert case[key] == (LEAPFROG_CFL if value is None else value)  # None: the leapfrog's (accurate)
 
 
 def test_a_bad_formulation_is_reported_with_the_other_problems():

@@ -17,6 +17,11 @@ from warpsph.solver import INTEGRATORS, Solver
 VARIANTS = [(s, m) for s, ms in MUSCL_OPTIONS.items() for m in ms]
 
 
+def scheme_for(integrator, name, muscl="none"):
+    """The scheme ``name`` + ``muscl`` as ``integrator`` takes it: the leapfrog with the consistent momentum."""
+    return get_scheme(name, muscl, "linear", "consistent" if integrator == "leapfrog" else "paper")
+
+
 @pytest.mark.parametrize("integrator", INTEGRATORS)
 @pytest.mark.parametrize("scheme,muscl", VARIANTS)
 def test_uniform_acceleration_is_integrated_exactly(device, scheme, muscl, integrator):
@@ -27,7 +32,7 @@ def test_uniform_acceleration_is_integrated_exactly(device, scheme, muscl, integ
     a = model.state(v=np.tile(v0, (len(x), 1)))
     b = State(model.n_total, model.device)
     b.assign(a)
-    solver = Solver(model, get_scheme(scheme, muscl), integrator=integrator)
+    solver = Solver(model, scheme_for(integrator, scheme, muscl), integrator=integrator)
     dt = solver.stable_dt(a)
     solver.set_dt(dt)
     solver.advance(a, b, n_steps)
@@ -58,7 +63,7 @@ def test_prescribed_particles_move_rigidly(device, integrator):
     a = model.state(v=vp)
     b = State(model.n_total, model.device)
     b.assign(a)
-    solver = Solver(model, get_scheme("riemann_p", "pu"), integrator=integrator)
+    solver = Solver(model, scheme_for(integrator, "riemann_p", "pu"), integrator=integrator)
     dt = solver.stable_dt(a)
     solver.set_dt(dt)
     solver.advance(a, b, n_steps)
@@ -90,11 +95,71 @@ def test_both_integrators_converge_at_second_order(device, scheme, muscl):
         return a.v.numpy()[: len(x)].astype(np.float64), a.S.numpy()[: len(x)].astype(np.float64)
 
     ref = run("midpoint", 32)
-    for integrator in INTEGRATORS:
+    for integrator in ("midpoint", "extrapolated"):
         err = np.array([[np.abs(got - want).max() for got, want in zip(run(integrator, k), ref)] for k in (1, 2, 4)])
         ratios = err[:-1] / err[1:]
         assert np.all((ratios > 3.3) & (ratios < 4.8)), (integrator, err, ratios)
         assert err[-1, 0] < 1e-3 * np.abs(v0).max()  # the same solution as the midpoint's
+
+
+def _vibrating_block(device):
+    dx = 1e-3
+    x = lattice(16, 12, dx)
+    v0 = np.stack([0.5 * np.sin(np.pi * x[:, 1] / (12 * dx)), np.sin(2 * np.pi * x[:, 0] / (16 * dx))], axis=1)
+    return block_model(x, dx, device), v0
+
+
+def test_leapfrog_is_second_order_without_dissipation_and_first_order_in_it(device):
+    """The leapfrog (kick-drift-kick, `integrate.py`) on the vibrating block of the test above, advanced over the same
+    time in N, 2N and 4N steps against a 32N-step midpoint run, under the quadratic fit and the consistent sums:
+    without dissipation (plain) the velocity and stress errors fall 4 times per halving of dt, and are 2.5 to 3.5
+    times smaller than the midpoint's at the same dt (measured, CPU: ratios 4.3 to 4.6); riemann_sigma+test1,
+    whose interface terms and MUSCL slopes the leapfrog takes half a step behind, converges at first order (ratios
+    1.5 to 2.3) to the same solution. With a whole kick where the half kick belongs (v^{n+1/2} = v^n + dt B^n) the
+    plain errors stay at a third of the velocity amplitude at every dt (ratios 1.0)."""
+    model, v0 = _vibrating_block(device)
+    n = 12
+
+    def run(name, muscl, integrator, k):
+        a = model.state(v=v0)
+        b = State(model.n_total, model.device)
+        solver = Solver(model, get_scheme(name, muscl, "quadratic", "consistent"), integrator=integrator)
+        solver.set_dt(solver.stable_dt(a) / k)
+        solver.advance(a, b, n * k)
+        return a.v.numpy()[: model.n_real].astype(np.float64), a.S.numpy()[: model.n_real].astype(np.float64)
+
+    for (name, muscl), (lo, hi) in (((("plain", "none"), (3.3, 4.8))), ((("riemann_sigma", "test1"), (1.3, 2.8)))):
+        ref = run(name, muscl, "midpoint", 32)
+        err = np.array([[np.abs(got - want).max() for got, want in zip(run(name, muscl, "leapfrog", k), ref)]
+                        for k in (1, 2, 4)])
+        ratios = err[:-1] / err[1:]
+        assert np.all((ratios > lo) & (ratios < hi)), (name, err, ratios)
+        assert err[-1, 0] < 2e-2 * np.abs(v0).max()  # the same solution as the midpoint's
+
+
+def test_leapfrog_keeps_the_energy_of_an_undamped_block(device):
+    """Plain SPH under the quadratic fit and the consistent sums has no dissipation: its energy (kinetic plus
+    elastic, the probes') must stay where it starts. The leapfrog at its accurate Courant number (0.3) holds it
+    within 0.5 % over 20 000 steps, about 30 periods of the block's fundamental shear mode (measured, CPU: +0.16 % at
+    most, oscillating); the midpoint grows every undamped mode (|1 + i z - z^2/2| > 1) and on this block blows up
+    within 4 000 steps at CFL 0.2, and a whole kick in place of the half kick swings the energy by 14 %."""
+    from warpsph.runtime.probes import ProbeSet
+    from warpsph.scenes.base import Probe
+    from warpsph.schemes.base import LEAPFROG_CFL
+
+    model, v0 = _vibrating_block(device)
+    a = model.state(v=v0)
+    b = State(model.n_total, model.device)
+    solver = Solver(model, get_scheme("plain", "none", "quadratic", "consistent"), integrator="leapfrog",
+                    cfl=LEAPFROG_CFL)
+    solver.set_dt(solver.stable_dt(a))
+    probes = ProbeSet([Probe("ke", "kinetic_energy"), Probe("se", "strain_energy")], model, 42)
+    probes.sample(a, 0.0)
+    for k in range(40):
+        solver.advance(a, b, 500)
+        probes.sample(a, float(k))
+    energy = probes.values().sum(axis=1)
+    assert np.all(np.isfinite(energy)) and np.abs(energy / energy[0] - 1.0).max() < 5e-3, energy / energy[0]
 
 
 def test_stable_dt_is_the_acoustic_cfl_limit(device):

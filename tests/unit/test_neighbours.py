@@ -212,7 +212,7 @@ def test_only_a_cuda_model_of_one_material_gets_the_one_material_loops():
     assert not one_material_loops(1, is_cuda=False) and not one_material_loops(2, is_cuda=False)
 
 
-@pytest.mark.parametrize("integrator", INTEGRATORS)
+@pytest.mark.parametrize("integrator", [i for i in INTEGRATORS if i != "leapfrog"])  # the leapfrog is fused only
 @pytest.mark.parametrize("scheme", [("delta", "none"), ("riemann_sigma", "test2")])
 def test_fused_step_equals_rates_then_advance(device, scheme, integrator):
     """The stepper advances inside the rates pass; the same steps with stored rates and a
@@ -234,6 +234,10 @@ def test_fused_step_equals_rates_then_advance(device, scheme, integrator):
         assert np.allclose(got, ref, rtol=1e-6, atol=1e-6 * np.abs(ref).max())
 
 
+def _momentum(integrator):
+    return "consistent" if integrator == "leapfrog" else "paper"  # the leapfrog takes the consistent sums
+
+
 @pytest.mark.parametrize("integrator", INTEGRATORS)
 def test_graph_replay_with_conditional_rebuilds_equals_direct_steps(device, integrator):
     """The captured double step (rebuild under wp.capture_if) replayed 200 times equals the same
@@ -245,7 +249,7 @@ def test_graph_replay_with_conditional_rebuilds_equals_direct_steps(device, inte
     v = np.random.default_rng(1).normal(0.0, 200.0, x.shape)  # fast enough to rebuild during the run
     out = {}
     for graph in (False, True):
-        solver = Solver(model, get_scheme("riemann_sigma", "test1"), integrator=integrator)
+        solver = Solver(model, get_scheme("riemann_sigma", "test1", "linear", _momentum(integrator)), integrator=integrator)
         solver.use_graph = graph
         a, b = model.state(v=v), model.state()
         solver.set_dt(0.3 * solver.stable_dt(a))
@@ -269,7 +273,8 @@ def test_run_with_the_skin_list_equals_rebuilding_every_evaluation(device, graph
     v = np.random.default_rng(3).normal(0.0, 300.0, x.shape)
     out = {}
     for skin in (0.3, 0.0):
-        solver = Solver(model, get_scheme("delta"), skin=skin, integrator=integrator)
+        solver = Solver(model, get_scheme("delta", "none", "linear", _momentum(integrator)), skin=skin,
+                        integrator=integrator)
         solver.use_graph = graph
         a, b = model.state(v=v), model.state()
         solver.set_dt(0.3 * solver.stable_dt(a))

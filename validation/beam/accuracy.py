@@ -21,7 +21,7 @@ import warpsph
 from benchmarks.common import at_least, device_arg, device_name, positive, variant_or_all_arg
 from warpsph.analysis.report import report
 from warpsph.runtime.runner import resolve_device
-from warpsph.schemes.base import MUSCL_OPTIONS, QUADRATIC_SCHEMES, parse_variant, quadratic_max_cfl
+from warpsph.schemes.base import MUSCL_OPTIONS, QUADRATIC_SCHEMES, parse_variant, quadratic_cfl
 from warpsph.solver import INTEGRATORS, MIDPOINT_GRADIENTS
 
 BEAM = Path(__file__).resolve().parents[2] / "cases" / "beam.toml"
@@ -42,7 +42,7 @@ def overrides(variant: str, resolution: int, end: float, clamp: str, fast_math: 
          "solver.gradient": gradient, "solver.momentum": momentum, "time.end": end, "time.snapshot_interval": 0.0,
          "time.progress_interval": 60.0, "geometry.clamp": clamp}
     if gradient == "quadratic":
-        o["solver.cfl"] = quadratic_max_cfl(integrator)
+        o["solver.cfl"] = quadratic_cfl(integrator)
     if fast_math:
         o["solver.fast_math"] = True
     if integrator != "midpoint":

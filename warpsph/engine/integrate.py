@@ -23,6 +23,34 @@ replayed with a new dt. The update of one particle is a ``@wp.func`` (`advance_f
 stepper calls it from the end of the rates pass (`rates.py`, fused: the rates never
 reach memory); the kernel here applies it to stored rates.
 
+The leapfrog (``Solver(..., integrator="leapfrog")``) is kick-drift-kick velocity Verlet with the
+stress, the density and the integrated pressure drifted beside the positions: with A the rates of
+those from the velocity gradient (the strain rate, the continuity's -rho div U) and B the momentum,
+
+    v^{n+1/2} = v^n + dt/2 B(x^n, S^n),   (x, S, rho)^{n+1} = (x, S, rho)^n + dt A(x^{n+1}, v^{n+1/2}),
+    v^{n+1} = v^{n+1/2} + dt/2 B(x^{n+1}, S^{n+1}).
+
+Its two half kicks between two drifts are one kick of dt with the rates of one evaluation, and A is
+the renormalisation pass's own grad U: a step is one rates pass (B; `Kick`, fused into it) and one
+renormalisation pass (A; `Drift`, fused into it), the two pair loops of one evaluation. On the
+linear elastic part (v' = div sigma, sigma' = C : grad v) it is the staggered leapfrog of
+elastodynamics: second order, time reversible, stable for omega dt < 2 with no amplitude error,
+where the midpoint and the extrapolated midpoint grow or damp every mode. What the rates pass takes
+apart from A (the Riemann interface terms of the strain rate and of the continuity, delta's density
+diffusion, the continuity of pairs of two materials) it applies with the kick, from the step's start,
+and the gradients the flux reads (MUSCL slopes, delta's grad rho) are those of the renormalisation
+pass, half a step behind: first order in dt in terms that vanish with dx. (Adams-Bashforth 2 for the
+terms apart from A changed no error by more than 10 % and halved riemann_sigma's stable Courant number.) The geometry of A is that of x^{n+1} (the list and
+L of the next rates pass) rather than x^{n+1/2}: first order in dt in the geometric nonlinearity only.
+The state a step leaves holds x, S, rho and p at t^{n+1} and the half-step v^{n+1/2} in ``v``, which the
+dissipative terms of the next rates pass (the Riemann interface states, delta's artificial viscosity)
+read: half a step behind, first order in them, but stable to twice the damping of the second-order
+estimate v^n + dt B^n (explicit damping gamma: gamma dt < 2 against < 1). On the beam with the
+estimate, riemann_sigma+test1 [quadratic, consistent] blew up at CFL 0.35 (H/dx = 6); with v^{n+1/2}
+it runs at 0.4 there, and its period at CFL 0.3 (+1.59 % on the FEM period) is the estimate's at 0.2
+(+1.57 %). ``Solver.advance`` starts from the
+synchronised v^n a state holds and ends with a rates pass that synchronises it (``Kick.sync``).
+
 The advance also does the neighbour list's skin test on the state it writes (`neighbours.py`).
 At the end of a step it sets the list's rebuild flag when a particle's displacement since the
 build plus the half step dt/2 |U| it will move to the next midpoint reaches half the skin, so
@@ -38,6 +66,7 @@ import functools
 import warp as wp
 
 from warpsph.engine.neighbours import flag_if_due
+from warpsph.physics.stress import deviatoric_rate, volumetric_rate
 from warpsph.sim.model import PRESCRIBED, MaterialProps
 
 
@@ -177,3 +206,127 @@ def launch_advance(scheme, model, adv: Advance, rates):
     """Advance every real particle with the stored ``rates`` (the unfused form, `Solver.evaluate`)."""
     wp.launch(advance_kernel(scheme.stress_pressure), dim=model.n_real,
               inputs=[adv, rates.drho, rates.dv, rates.dS, rates.dp], device=model.device)
+
+
+@wp.struct
+class Kick:
+    """The leapfrog's update in the rates pass of ``state`` (module docstring): the kick of the velocity, the
+    drift of the positions and the rates apart from A, into ``mid``; the half-step velocity also into ``half``."""
+
+    x0: wp.array(dtype=wp.vec2)
+    u: wp.array(dtype=wp.vec2)  #: the state's own fields (the step's start)
+    e: wp.array(dtype=float)
+    p: wp.array(dtype=float)
+    S: wp.array(dtype=wp.mat22)
+    #: the velocity the kick starts from: the half-step v^{n-1/2} (``mid.v``), or the synchronised v^n a state
+    #: holds at an ``advance`` call's first step (``first`` = 1)
+    v_half: wp.array(dtype=wp.vec2)
+    first: int
+    sync: int  #: 1: the half kick to v^n only, into ``mid.v`` (the end of an ``advance`` call)
+    dt: wp.array(dtype=float)
+    kind: wp.array(dtype=wp.int32)
+    v_prescribed: wp.array(dtype=wp.vec2)
+    material: wp.array(dtype=wp.int32)
+    materials: wp.array(dtype=MaterialProps)
+    mid: Written  #: x, u and the half-step v at the step's end; rho, e, p and S with the rates apart from A
+    half: wp.array(dtype=wp.vec2)  #: the step's out state's v: the half-step velocity too (module docstring)
+    x_ref: wp.array(dtype=wp.vec2)
+    limit: float
+    flag: wp.array(dtype=wp.int32)
+
+
+def make_kick(model, state, v_half, first: bool, sync: bool, dt, mid, half, nb) -> Kick:
+    k = Kick()
+    k.x0, k.u, k.e, k.p, k.S = model.x0, state.u, state.e, state.p, state.S
+    k.v_half, k.first, k.sync, k.dt = v_half, int(first), int(sync), dt
+    k.kind, k.v_prescribed, k.material, k.materials = model.kind, model.v_prescribed, model.material, model.materials
+    k.mid, k.half = written(mid), half
+    k.x_ref, k.limit, k.flag = nb.x_ref, nb.limit, nb.flag
+    return k
+
+
+@functools.cache
+def kick_func(stress_pressure: bool):
+    """``kick(k, i, drho, dv, dS, dp)``: particle i of the leapfrog's rates pass ``k`` with the momentum ``dv``
+    and the rates apart from A (``drho``, ``dS``, ``dp``)."""
+
+    @wp.func
+    def kick(k: Kick, i: int, drho: float, dv: wp.vec2, dS: wp.mat22, dp: float):
+        dt = k.dt[0]
+        vs = k.v_half[i]  # the synchronised v^n
+        if k.first == 0:
+            vs += (0.5 * dt) * dv
+        vh = vs + (0.5 * dt) * dv
+        if k.kind[i] == PRESCRIBED:
+            vs = k.v_prescribed[i]
+            vh = vs
+        if k.sync == 1:
+            k.mid.v[i] = vs
+            return
+        un = k.u[i] + dt * vh
+        xn = k.x0[i] + un
+        k.mid.u[i] = un
+        k.mid.x[i] = xn
+        k.mid.v[i] = vh
+        k.half[i] = vh
+        m = k.materials[k.material[i]]
+        en = k.e[i] + dt * drho / m.rho0
+        k.mid.e[i] = en
+        k.mid.rho[i] = m.rho0 * (1.0 + en)
+        k.mid.S[i] = k.S[i] + dt * dS
+        pn = m.c0 * m.c0 * m.rho0 * en
+        if wp.static(stress_pressure) and m.fluid == 0:
+            pn = k.p[i] + dt * dp
+        k.mid.p[i] = pn
+        flag_if_due(xn, k.x_ref[i], wp.vec2(), 0.0, k.limit, k.flag, 0)  # both passes of the next step are at xn
+
+    return kick
+
+
+@wp.struct
+class Drift:
+    """The leapfrog's update in the renormalisation pass of ``mid`` (module docstring): rho, e, p and S drifted
+    with A from the half-step velocity, x and u copied, into ``out`` (whose v the kick wrote)."""
+
+    u: wp.array(dtype=wp.vec2)  #: ``mid``'s fields
+    x: wp.array(dtype=wp.vec2)
+    e: wp.array(dtype=float)
+    p: wp.array(dtype=float)
+    S: wp.array(dtype=wp.mat22)
+    dt: wp.array(dtype=float)
+    material: wp.array(dtype=wp.int32)
+    materials: wp.array(dtype=MaterialProps)
+    out: Written
+    active: int  #: 0: no drift (a plain renormalisation pass)
+
+
+def make_drift(model, mid, dt, out) -> Drift:
+    d = Drift()
+    d.u, d.x, d.e, d.p, d.S, d.dt = mid.u, mid.x, mid.e, mid.p, mid.S, dt
+    d.material, d.materials = model.material, model.materials
+    d.out, d.active = written(out), 1
+    return d
+
+
+@functools.cache
+def drift_func(stress_pressure: bool):
+    """``drift(d, i, grad_v, rho)``: particle i of the leapfrog's renormalisation pass ``d`` with its renormalised
+    grad U of the half-step velocity and its density."""
+
+    @wp.func
+    def drift(d: Drift, i: int, grad_v: wp.mat22, rho: float):
+        dt = d.dt[0]
+        m = d.materials[d.material[i]]
+        d.out.u[i] = d.u[i]
+        d.out.x[i] = d.x[i]
+        en = d.e[i] - dt * rho * (grad_v[0, 0] + grad_v[1, 1]) / m.rho0
+        d.out.e[i] = en
+        d.out.rho[i] = m.rho0 * (1.0 + en)
+        S = d.S[i]
+        d.out.S[i] = S + dt * deviatoric_rate(grad_v, S, m.shear)
+        pn = m.c0 * m.c0 * m.rho0 * en
+        if wp.static(stress_pressure) and m.fluid == 0:
+            pn = d.p[i] + dt * volumetric_rate(grad_v, m.bulk)
+        d.out.p[i] = pn
+
+    return drift

@@ -25,7 +25,7 @@ from typing import Any
 
 import warp as wp
 
-from warpsph.engine.integrate import Advance, advance_func
+from warpsph.engine.integrate import Advance, Kick, advance_func, kick_func
 from warpsph.engine.loops import LoopBuild, flat, flat_size, lane_sum, launch_pairs, pair_thread
 from warpsph.physics.gradients import EIG_FLOOR, guarded_inverse, own_weight
 from warpsph.physics.smoothing import smoothing_funcs
@@ -132,7 +132,7 @@ def renormalised_sums(scheme) -> tuple:
 
 @functools.cache
 def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, own_gradient: bool = False,
-                 renormalises: bool = False, dim: int = 2):
+                 renormalises: bool = False, dim: int = 2, leapfrog: bool = False):
     """The rates pass, built as ``build`` says; ``fused`` advances the particle with its rates
     (`integrate.advance_func`) instead of storing them. ``own_gradient``: the pass sums the
     particle's renormalised grad U itself (eq. 30, with the L and K in the fields) instead of
@@ -147,11 +147,18 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
     state's own into ``out``'s record for the next step (the renormalisation pass's outputs that the
     record holds). Under the consistent momentum the pair weights of its sums are those of the record's L
     (both sides: the pair forces stay antisymmetric), the strain rate and the continuity's div U the
-    state's own. The linear fit only: the quadratic fit's K_i and B, Q sums enter the pair weight."""
+    state's own. The linear fit only: the quadratic fit's K_i and B, Q sums enter the pair weight.
+
+    ``leapfrog`` (fused, `integrate.kick_func`): the leapfrog's rates pass, which kicks the particle with its
+    momentum and applies the rates apart from the renormalisation pass's grad U (eq. 45's face term, the
+    flux's continuity), the consistent momentum's only: the drift adds the rest (`integrate.py`)."""
     if renormalises and not can_renormalise(scheme):
         raise ValueError("a rates pass that renormalises takes the linear fit only")
+    if leapfrog and (renormalises or own_gradient or not fused or not scheme.consistent):
+        raise ValueError("the leapfrog's rates pass is fused and takes the consistent momentum, nothing else")
     _, F = smoothing_funcs(dim)
-    advance = advance_func(scheme.stress_pressure)
+    advance = kick_func(scheme.stress_pressure) if leapfrog else advance_func(scheme.stress_pressure)
+    Update = Kick if leapfrog else Advance
     flux = scheme.flux(build.one_material)
     read = scheme.reader(build.one_material)
     faces = scheme.grad_v_from_faces
@@ -185,7 +192,7 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         dv: wp.array(dtype=wp.vec2),
         dS: wp.array(dtype=wp.mat22),
         dp: wp.array(dtype=float),
-        adv: Advance,
+        adv: Update,
         out: Fields,  # under renormalises: the arrays of the record the pass writes for the next step
     ):
         a, b = wp.tid()
@@ -287,9 +294,9 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
                 out.grad_p[i] = Li * gp
             if wp.static("grad_sigma" in writes):
                 out.grad_sigma[i] = gs * Li
-        if wp.static(not own_sum):
+        if wp.static(not own_sum and not leapfrog):
             gv += f.grad_v[i]
-        if wp.static(consistent):
+        if wp.static(consistent and not leapfrog):
             if wp.static(renormalises and faces):
                 div = wp.trace(gv_own * Li)
             elif wp.static(not own_sum):
@@ -302,6 +309,9 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
             acc += body_force
         dS_i = deviatoric_rate(gv, own.S, m.shear)
         dp_i = volumetric_rate(gv, m.bulk)
+        if wp.static(leapfrog and lanes > 1):
+            if t[1] != 0:  # one lane updates: the kick reads and writes the half-step velocity in place
+                return
         if wp.static(fused):
             advance(adv, i, acc_rho, acc, dS_i, dp_i)
         else:
@@ -314,12 +324,12 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
 
 
 def launch_rates(scheme, nb, fields: Fields, grads, prm: PairParams, kind, body_force, rates, n: int, device,
-                 build: LoopBuild = LoopBuild(), adv=None, own_gradient: bool = False, out=None):
+                 build: LoopBuild = LoopBuild(), adv=None, own_gradient: bool = False, out=None, leapfrog: bool = False):
     """The rates pass over ``n`` real particles: into ``rates``, or, given ``adv`` (an `Advance`),
-    straight into the advanced state (fused); ``grads``: `Scratch.record`; ``own_gradient``: see
+    straight into the advanced state (fused; ``leapfrog``: ``adv`` is a `Kick`); ``grads``: `Scratch.record`; ``own_gradient``: see
     `rates_kernel`; ``out`` (the `Fields` of another `Scratch`): the pass renormalises and writes the
     next step's gradients there (`rates_kernel`, ``renormalises``)."""
-    launch_pairs(rates_kernel(scheme, build, adv is not None, own_gradient, out is not None), n,
+    launch_pairs(rates_kernel(scheme, build, adv is not None, own_gradient, out is not None, leapfrog=leapfrog), n,
                  [nb.count, nb.index, fields, grads, prm, kind, wp.vec2(*body_force), rates.drho, rates.dv, rates.dS, rates.dp,
                   adv if adv is not None else Advance(), out if out is not None else Fields()],
                  build, device)

@@ -58,6 +58,7 @@ from typing import Any
 
 import warp as wp
 
+from warpsph.engine.integrate import Drift, drift_func
 from warpsph.engine.loops import LoopBuild, flat, flat_size, lane_sum, launch_pairs, pair_thread
 from warpsph.physics.gradients import EIG_FLOOR, EIG_FLOOR_QUADRATIC, Q_REGULARISATION, guarded_inverse, quadratic_terms
 from warpsph.physics.smoothing import smoothing_funcs
@@ -137,7 +138,7 @@ def partial_sums(need_rho: bool, need_p: bool, sigma_rows: tuple, quadratic: boo
 
 @functools.cache
 def gradient_kernel(need_rho: bool, need_p: bool, sigma_rows: tuple, quadratic: bool, build: LoopBuild = LoopBuild(),
-                    dim: int = 2):
+                    dim: int = 2, drift: bool = False, stress_pressure: bool = False):
     """Kernel factory: L_i (and K_i), grad U (always) and the gradients selected at build time.
 
     ``build.lanes`` > 1 builds the cooperative form (`loops.launch_pairs`): that many threads
@@ -147,6 +148,9 @@ def gradient_kernel(need_rho: bool, need_p: bool, sigma_rows: tuple, quadratic: 
     MUSCL slopes) come from the quadratic fit; the density and pressure gradients (delta term,
     MUSCL slopes) and the velocity slopes keep the linear fit of eq. 19-20, with which the delta
     term vanishes for linear fields.
+
+    ``drift``: the leapfrog's pass, which also drifts the particle with its grad U (`integrate.drift_func`,
+    ``stress_pressure`` as the scheme's) into the state of the kernel's `Drift` argument.
     """
     _, F = smoothing_funcs(dim)
     lanes = build.lanes
@@ -154,10 +158,11 @@ def gradient_kernel(need_rho: bool, need_p: bool, sigma_rows: tuple, quadratic: 
     total = lane_sum(build)
     pack, unpack, zeros, size = partial_sums(need_rho, need_p, sigma_rows, quadratic)
     need_sigma = bool(sigma_rows)
+    move = drift_func(stress_pressure)
 
     @wp.kernel(**build.kernel_options())
     def renormalise(count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32), f: Fields, h: float,
-                    radius: float):
+                    radius: float, lf: Drift):
         a, b = wp.tid()
         t = wp.static(thread)(a, b, count)  # (i, lane, listed, real): a padding thread walks nothing
         i = t[0]
@@ -228,7 +233,8 @@ def gradient_kernel(need_rho: bool, need_p: bool, sigma_rows: tuple, quadratic: 
             Kt = wp.transpose(K)
             gv -= gv2 * Kt
         f.L[i] = Li
-        f.grad_v[i] = gv * Li
+        gv = gv * Li
+        f.grad_v[i] = gv
         if wp.static(need_rho):
             f.grad_rho[i] = L_lin * gr
         if wp.static(need_p):
@@ -237,15 +243,20 @@ def gradient_kernel(need_rho: bool, need_p: bool, sigma_rows: tuple, quadratic: 
             f.grad_sigma[i] = gs * L_lin
             if wp.static(quadratic):
                 f.grad_sigma[i] = (gs - gs2 * Kt) * Li
+        if wp.static(drift):
+            wp.static(move)(lf, i, gv, rho_i)
 
     return renormalise
 
 
-def renormalise_kernel(scheme, build: LoopBuild = LoopBuild()):
-    """The renormalisation pass ``scheme`` needs."""
+def renormalise_kernel(scheme, build: LoopBuild = LoopBuild(), drift: bool = False):
+    """The renormalisation pass ``scheme`` needs (``drift``: the leapfrog's, `gradient_kernel`)."""
     return gradient_kernel(scheme.need_grad_rho, scheme.need_grad_p, scheme.sigma_rows,
-                           scheme.gradient == "quadratic", build)
+                           scheme.gradient == "quadratic", build, drift=drift, stress_pressure=drift and scheme.stress_pressure)
 
 
-def launch_renormalise(scheme, nb, fields: Fields, h: float, n: int, device, build: LoopBuild = LoopBuild()):
-    launch_pairs(renormalise_kernel(scheme, build), n, [nb.count, nb.index, fields, h, nb.radius], build, device)
+def launch_renormalise(scheme, nb, fields: Fields, h: float, n: int, device, build: LoopBuild = LoopBuild(),
+                       drift: Drift | None = None):
+    """The renormalisation pass over ``n`` real particles; given ``drift``, the leapfrog's (`gradient_kernel`)."""
+    launch_pairs(renormalise_kernel(scheme, build, drift is not None), n,
+                 [nb.count, nb.index, fields, h, nb.radius, drift if drift is not None else Drift()], build, device)

@@ -81,9 +81,9 @@ COMMON = {
         "scheme": Key(str, "delta", lambda v: v in MUSCL_OPTIONS, "one of " + ", ".join(MUSCL_OPTIONS)),
         "muscl": Key(str, "none", doc="MUSCL option: none | pu (riemann_p) | test1, test2 (riemann_sigma)"),
         "formulation": Key(str, FROM_SCENE, lambda v: v in FORMULATIONS, "one of " + ", ".join(FORMULATIONS),
-                           "the defaults of solver.gradient, solver.momentum, solver.cfl and the beam's geometry.clamp: "
-                           "accurate (quadratic, consistent, the quadratic fit's CFL limit, ghost clamp) | paper (the "
-                           "paper's equations: linear, paper, 0.3, particle clamp); by default the scene's (beam: "
+                           "the defaults of solver.gradient, solver.momentum, solver.integrator, solver.cfl and the "
+                           "beam's geometry.clamp: accurate (quadratic, consistent, leapfrog, 0.3, ghost clamp) | paper "
+                           "(the paper's equations: linear, paper, midpoint, 0.3, particle clamp); by default the scene's (beam: "
                            "accurate; rings, wedge: paper, where the quadratic fit was measured unstable)"),
         "gradient": Key(str, FROM_FORMULATION, lambda v: v in GRADIENT_OPTIONS, "one of " + ", ".join(GRADIENT_OPTIONS),
                         "renormalised-gradient fit: linear (eq. 19-20) | quadratic (docs/PHYSICS.md)"),
@@ -94,18 +94,19 @@ COMMON = {
         "delta": Key(float, 0.1, lambda v: 0 <= v <= 1, "in [0, 1] (the time step covers the diffusive limit up to 1)",
                      "delta-SPH density diffusion"),
         "cfl": Key(float, FROM_FORMULATION, lambda v: 0 < v <= 1.0, "in (0, 1]",
-                   "Courant number on c_l + |U| (solver.formulation: accurate 0.2, or 0.1 with the extrapolated "
-                   "integrator; paper 0.3)"),
+                   "Courant number on c_l + |U| (solver.formulation: accurate 0.3 with the leapfrog, 0.2 with the "
+                   "midpoint, 0.1 with the extrapolated integrator; paper 0.3)"),
         "h_over_dx": Key(float, 1.5, lambda v: 1.0 <= v <= 3.0, "in [1, 3]", "smoothing length / spacing"),
         "midpoint_gradients": Key(str, "fresh", lambda v: v in MIDPOINT_GRADIENTS, "one of " + ", ".join(MIDPOINT_GRADIENTS),
                                   "fresh (the renormalisation pass at every evaluation) | step_start (the midpoint "
                                   "reuses the step start's; one pair loop fewer a step) | previous_step (integrator "
                                   "extrapolated: the previous step's, from its one pair loop; docs/results.md, "
                                   "'Steppers')"),
-        "integrator": Key(str, "midpoint", lambda v: v in INTEGRATORS, "one of " + ", ".join(INTEGRATORS),
-                          "midpoint (explicit midpoint, two evaluations of the rates a step) | extrapolated (the "
-                          "midpoint extrapolated from the last two steps: one evaluation a step; docs/results.md, "
-                          "'Steppers')"),
+        "integrator": Key(str, FROM_FORMULATION, lambda v: v in INTEGRATORS, "one of " + ", ".join(INTEGRATORS),
+                          "leapfrog (kick-drift-kick, one evaluation a step; solver.momentum = 'consistent') | "
+                          "midpoint (explicit midpoint, two evaluations a step) | extrapolated (the midpoint "
+                          "extrapolated from the last two steps: one evaluation a step); solver.formulation: "
+                          "accurate leapfrog, paper midpoint (docs/results.md, 'Steppers')"),
         "fast_math": Key(bool, False, doc="CUDA's approximate division and square root in the two pair loops "
                          "(--use_fast_math; ignored on the CPU; docs/results.md, 'Block, NVIDIA H100')"),
         "particle_order": Key(str, "scene", lambda v: v in ("scene", "morton"), "scene or morton",
@@ -395,7 +396,8 @@ def _apply_formulation(out: dict, scene_type) -> None:
     if s.get("formulation") == FROM_SCENE:
         s["formulation"] = scene_type.formulation if scene_type is not None else "paper"
     formulation = s.get("formulation", "paper")
-    preset = formulation_options(formulation, s.get("integrator", "midpoint"))
+    integrator = s.get("integrator", FROM_FORMULATION)
+    preset = formulation_options(formulation, None if integrator == FROM_FORMULATION else integrator)
     if scene_type is not None:
         preset.update(scene_type.presets.get(formulation, {}))
     for dotted, value in preset.items():

@@ -605,21 +605,25 @@ class _Pace:
         return max(1, min(pairs, int(PIECE_S / max(self.per_pair, 1e-12))))
 
 
-def _double_steps(solver: Solver, a: State, b: State, k0: int, k1: int):
+def _double_steps(solver: Solver, a: State, b: State, k0: int, k1: int, last: bool):
     """Double steps ``k0`` to ``k1`` of one ``Solver.advance`` call of more than ``k1`` double steps, as that call
     takes them: ``advance`` itself from the first (its list test, its graph capture), then the same launches
-    (the replays of the same graphs, or ``_double_step`` without its first-step work)."""
+    (the replays of the same graphs, or ``_double_step`` without its first-step work); ``last``: the call's last
+    piece, after which the leapfrog synchronises the velocity (so that how a chunk is cut leaves the run as it is)."""
+    leapfrog = solver.integrator == "leapfrog"
     if k0 == 0:
-        solver.advance(a, b, 2 * k1)
+        solver.advance(a, b, 2 * k1, synchronise=last)
         return
     if not solver.use_graph:
         for k in range(k0, k1):
             solver._double_step(a, b, first=False, check=False)
-        return
-    kinds = (True,) if solver.integrator == "midpoint" else (True, False)
-    graphs = [solver._graphs[(id(a), id(b), first)] for first in kinds]
-    for k in range(k0, k1):
-        wp.capture_launch(graphs[min(k, len(graphs) - 1)])
+    else:
+        kinds = (True,) if solver.integrator == "midpoint" else (True, False)
+        graphs = [solver._graphs[(id(a), id(b), first)] for first in kinds]
+        for k in range(k0, k1):
+            wp.capture_launch(graphs[min(k, len(graphs) - 1)])
+    if leapfrog and last:
+        solver.leapfrog_end(a)
 
 
 def _advance(sim: _Sim, n: int, stop, pace: _Pace) -> bool:
@@ -642,7 +646,7 @@ def _advance(sim: _Sim, n: int, stop, pace: _Pace) -> bool:
     while done < pairs:
         m = pace.pieces(pairs - done) if done else 1  # the first double step alone: it may compile or capture
         t = _time.perf_counter()
-        _double_steps(solver, a, b, done, done + m)
+        _double_steps(solver, a, b, done, done + m, last=done + m >= pairs)
         wp.synchronize_device(sim.model.device)
         elapsed = _time.perf_counter() - t
         if done:  # the first piece may hold a graph capture

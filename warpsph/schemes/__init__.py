@@ -8,7 +8,7 @@ from __future__ import annotations
 import functools
 
 from warpsph.schemes.base import (GRADIENT_OPTIONS, MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_MAX_CFL,
-                                  QUADRATIC_SCHEMES, Scheme, parse_variant, quadratic_max_cfl, scheme_problems,
+                                  QUADRATIC_SCHEMES, Scheme, parse_variant, quadratic_cfl, quadratic_max_cfl, scheme_problems,
                                   variant_label)
 from warpsph.schemes.central import central_flux
 from warpsph.schemes.riemann_p import riemann_p_flux
@@ -16,7 +16,7 @@ from warpsph.schemes.riemann_sigma import riemann_sigma_flux
 from warpsph.sim.fields import GradientRecord
 
 __all__ = ["GRADIENT_OPTIONS", "MOMENTUM_OPTIONS", "MUSCL_OPTIONS", "QUADRATIC_MAX_CFL", "QUADRATIC_SCHEMES", "Scheme",
-           "get_scheme", "parse_variant", "quadratic_max_cfl", "scheme_problems", "variant_label"]
+           "get_scheme", "parse_variant", "quadratic_cfl", "quadratic_max_cfl", "scheme_problems", "variant_label"]
 
 
 @functools.cache

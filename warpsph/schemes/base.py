@@ -40,24 +40,45 @@ QUADRATIC_MAX_CFL = 0.2  #: measured stability limit of the quadratic fit with t
 #: beam (H/dx = 6, ghost clamp, 3 ms) runs at 0.12 and blows up at 0.15; at H/dx = 10, CFL 0.2, both it and
 #: riemann_sigma+test1 [quadratic, consistent] blow up within 150 steps
 QUADRATIC_MAX_CFL_EXTRAPOLATED = 0.1
+#: the quadratic fit's with the leapfrog (solver.integrator), on the beam with the ghost clamp (4 ms at H/dx = 6,
+#: 3 ms at H/dx = 10, CPU): riemann_sigma+test1 [quadratic, consistent] runs at 0.35 and blows up at 0.4 (H/dx = 10;
+#: at 0.5 at H/dx = 6); delta and riemann_p+pu run at 0.45 (H/dx = 6) and 0.4 (H/dx = 10), and blow up at 0.5
+QUADRATIC_MAX_CFL_LEAPFROG = 0.35
+#: the accurate formulation's Courant number with the leapfrog: below riemann_sigma's limit, which falls with dx
+LEAPFROG_CFL = 0.3
 
 
-#: the named sets of consistency options (docs/PHYSICS.md): "accurate", the most accurate measured on the beam
-#: (quadratic gradient fit, energy-consistent sums, at the quadratic fit's Courant limit), and "paper", the
-#: paper's equations (linear fit eq. 19-20, the paper's sums, CFL 0.3). ``None``: the stepper's limit.
+#: the named sets of options (docs/PHYSICS.md): "accurate", the most accurate measured on the beam (quadratic
+#: gradient fit, energy-consistent sums, the leapfrog at CFL 0.3, or another stepper at its quadratic-fit limit),
+#: and "paper", the paper's equations (linear fit eq. 19-20, the paper's sums, the midpoint at CFL 0.3).
+#: ``None``: the stepper's Courant number (`formulation_options`).
 FORMULATIONS = {
-    "accurate": {"solver.gradient": "quadratic", "solver.momentum": "consistent", "solver.cfl": None},
-    "paper": {"solver.gradient": "linear", "solver.momentum": "paper", "solver.cfl": 0.3},
+    "accurate": {"solver.gradient": "quadratic", "solver.momentum": "consistent", "solver.integrator": "leapfrog",
+                 "solver.cfl": None},
+    "paper": {"solver.gradient": "linear", "solver.momentum": "paper", "solver.integrator": "midpoint",
+              "solver.cfl": 0.3},
 }
 
 
-def formulation_options(formulation: str, integrator: str = "midpoint") -> dict:
-    """{case key: value} of ``formulation`` (`FORMULATIONS`) under ``integrator``."""
-    return {k: (quadratic_max_cfl(integrator) if v is None else v) for k, v in FORMULATIONS[formulation].items()}
+def formulation_options(formulation: str, integrator: str | None = None) -> dict:
+    """{case key: value} of ``formulation`` (`FORMULATIONS`), its Courant number that of ``integrator`` (by default
+    the formulation's own)."""
+    preset = FORMULATIONS[formulation]
+    cfl = quadratic_cfl(integrator or preset["solver.integrator"])
+    return {k: (cfl if v is None else v) for k, v in preset.items()}
+
+
+def quadratic_cfl(integrator: str) -> float:
+    """The Courant number the accurate formulation (the quadratic fit) runs at with ``integrator``: the leapfrog's
+    `LEAPFROG_CFL`, the midpoint steppers' limits."""
+    return LEAPFROG_CFL if integrator == "leapfrog" else quadratic_max_cfl(integrator)
 
 
 def quadratic_max_cfl(integrator: str) -> float:
-    """The largest Courant number the quadratic fit is run at with ``integrator`` (solver.integrator)."""
+    """The largest Courant number the quadratic fit may run at with ``integrator`` (solver.integrator): the measured
+    stability limit."""
+    if integrator == "leapfrog":
+        return QUADRATIC_MAX_CFL_LEAPFROG
     return QUADRATIC_MAX_CFL_EXTRAPOLATED if integrator == "extrapolated" else QUADRATIC_MAX_CFL
 
 
