@@ -411,8 +411,11 @@ def builds(args):
 
 def serves(label: str, build: dict) -> bool:
     """Whether the Solver options ``build`` (one of `builds`) take the variant ``label``: previous_step
-    does not take the quadratic fit (`solver.check_previous_step`)."""
-    return build["midpoint_gradients"] != "previous_step" or can_renormalise(variant_scheme(label))
+    does not take the quadratic fit, the leapfrog takes the consistent momentum (`solver.option_problems`)."""
+    scheme = variant_scheme(label)
+    if build["integrator"] == "leapfrog" and not scheme.consistent:
+        return False
+    return build["midpoint_gradients"] != "previous_step" or can_renormalise(scheme)
 
 
 def run_points(args, dev, bw, emit, out_of_time):

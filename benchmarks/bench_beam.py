@@ -34,15 +34,17 @@ def beam_solver(resolution, label, device, use_graph, skin=SKIN, lanes=1, order=
     ``build``: the Solver's fast_math and max_registers.
 
     ``a`` holds the initial state (first-mode velocity), ``b`` is the swap state; dt is the
-    acoustic CFL limit. The quadratic fit runs at its stability limit cfl = 0.2 (0.1 with the extrapolated integrator).
+    acoustic CFL limit. The quadratic fit runs at the accurate formulation's Courant number for the integrator
+    (`schemes.base.quadratic_cfl`: 0.3 with the leapfrog, 0.2 with the midpoint, 0.1 with the extrapolated one).
     """
     scheme, muscl, gradient, momentum = parse_variant(label)
     # the paper's formulation as the base (CFL 0.3, particle clamp), the variant's options set explicitly
     o = {"solver.formulation": "paper", "geometry.resolution": resolution, "solver.scheme": scheme,
          "solver.muscl": muscl, "solver.gradient": gradient, "solver.momentum": momentum,
          "solver.particle_order": {"morton": "morton", "lattice": "scene"}[order]}
+    o["solver.integrator"] = build.get("integrator", "midpoint")
     if gradient == "quadratic":
-        o["solver.cfl"] = quadratic_cfl(build.get("integrator", "midpoint"))
+        o["solver.cfl"] = quadratic_cfl(o["solver.integrator"])
     case = warpsph.load_case(BEAM, o)
     scene = build_scene(case, device)
     m = scene.model
