@@ -117,6 +117,13 @@ def _parser():
                    help="override a case key for every point, over the grid (restricts an axis to one value)")
     w.add_argument("--dry-run", action="store_true",
                    help="list the points, whether each is done, and an estimate of what the rest cost")
+    d = w.add_mutually_exclusive_group()
+    d.add_argument("--workers", type=int, metavar="N",
+                   help="run the points on a local Dask cluster of N worker processes (one per GPU with dask-cuda "
+                        "and a CUDA device); needs the sweep extra")
+    d.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the points on the workers of a running Dask scheduler (e.g. tcp://host:8786, one "
+                        "started by dask-jobqueue on SLURM or PBS); needs the sweep extra")
     c = sub.add_parser("chart", help="charts (PNG) from results tables")
     c.add_argument("tables", nargs="+", help="results.jsonl files written by sweep, or validation/beam/accuracy.py tables")
     c.add_argument("--out", default=CHART_DIR,
@@ -211,7 +218,7 @@ def _sweep(args) -> int:
             raise CaseError(problems)
         print(format_dry_run(dry_run(spec), spec["device"]))
         return 0
-    rows = run_sweep(spec)
+    rows = run_sweep(spec, workers=args.workers, scheduler=args.scheduler)
     print(f"{len(rows)} rows in {spec['output'] / TABLE}")
     return 0
 

@@ -26,6 +26,21 @@ device name, status and the run's HDF5 file
 (``file``, under ``<output>/runs/``, relative to the table). A point whose row exists is not
 run again, so an interrupted sweep resumes where it stopped; rows whose status starts with
 ``error`` (the tool failed, not the physics) are retried.
+
+Points run one after another in this process, or, with ``workers`` or ``scheduler``
+(``warpsph sweep --workers N`` / ``--scheduler ADDRESS``), as tasks of a Dask distributed cluster
+(the optional ``sweep`` extra; imported only then): a local cluster of N single-threaded worker
+processes (with ``dask_cuda`` installed and a CUDA device, one worker per GPU), or a running
+scheduler's workers (a SLURM or PBS allocation through dask-jobqueue). Each task runs one point
+(:func:`run_point_task`: the point writes its own HDF5 file) and returns its row; only this
+process appends rows, as the tasks finish, so the table has one writer and its row order is the
+order of completion, not the grid's. A task whose worker dies is run again on another worker by
+the scheduler while no more than its ``distributed.scheduler.allowed-failures`` workers died
+(Dask's default 3); a task that fails even so is recorded as a failed point (``error: ...``) and
+the sweep goes on. The
+scheduler blames a death on every task waiting in that worker's queue too, so no more tasks are
+sent than the workers have threads: a point waits in this process, not behind another on a worker
+that it could be killed with.
 """
 
 from __future__ import annotations
@@ -55,6 +70,10 @@ from warpsph.scenes import build_scene
 from warpsph.schema import CaseError
 
 TABLE = "results.jsonl"
+#: seconds between two looks at a Dask cluster's workers while its tasks run (workers that joined get tasks)
+POLL_S = 2.0
+#: the optional dependency of ``--workers`` and ``--scheduler`` (pyproject.toml's ``sweep`` extra)
+DASK_EXTRA = 'pip install "warpsph-solids[sweep]"'
 
 
 def _beam_metrics(path) -> dict:
@@ -307,10 +326,103 @@ def run_point(spec, overrides: dict, out: Path, runner, log) -> dict:
     return row
 
 
-def run_sweep(spec, runner=None, log=None) -> list[dict]:
-    """Run every point of ``spec`` that has no row yet; return the whole table."""
+def run_point_task(spec, overrides: dict, out, label: str = "", runner=None) -> dict:
+    """One point as a Dask task: :func:`run_point` (the point writes ``out``) with the run's log on the worker's
+    stderr, each line after ``label``; returns the whole row, ``key`` included, for the client to append."""
 
-    if problems := device_problems(spec["device"]):  # before any point: each would record the same refusal
+    def log(msg):
+        print(f"{label} {msg}" if label else msg, file=sys.stderr, flush=True)
+
+    return {"key": point_key(overrides), **run_point(spec, overrides, Path(out), runner or run, log)}
+
+
+def _import_distributed():
+    try:
+        import distributed
+    except ImportError as exc:
+        raise CaseError(f"--workers and --scheduler run the sweep on Dask distributed, which is not installed "
+                        f"({exc}): {DASK_EXTRA}") from exc
+    return distributed
+
+
+def _local_cluster(distributed, workers: int, device: str, log):
+    """``workers`` worker processes here: one per GPU through dask-cuda for a CUDA device where it is
+    installed, else single-threaded processes (a CPU sweep; or every worker on ``device``)."""
+    if device.startswith("cuda"):
+        try:
+            from dask_cuda import LocalCUDACluster
+        except ImportError:
+            log(f"dask-cuda is not installed: the {workers} workers all run on {device} "
+                "(pip install dask-cuda for one worker per GPU)")
+        else:
+            log(f"Dask: a LocalCUDACluster of {workers} workers, one per GPU")
+            return LocalCUDACluster(n_workers=workers, threads_per_worker=1)
+    log(f"Dask: a LocalCluster of {workers} worker processes, one thread each")
+    return distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)
+
+
+def _run_distributed(spec, pending, runner, log, write, workers, scheduler):
+    """Run every ``(label, overrides, out)`` of ``pending`` as a task and ``write`` each row as its task finishes;
+    no more tasks are out at a time than the workers have threads."""
+    distributed = _import_distributed()
+    if scheduler is None:
+        cluster = _local_cluster(distributed, workers, spec["device"], log)
+        client = distributed.Client(cluster)
+    else:
+        cluster = None
+        try:
+            client = distributed.Client(scheduler)
+        except (OSError, ValueError) as exc:
+            raise CaseError(f"--scheduler {scheduler}: cannot connect: {exc}") from exc
+    try:
+        if scheduler is not None:  # the workers' devices, not this machine's (a cluster's login node has no GPU)
+            if problems := [f"worker {w}: {p}" for w, ps in client.run(device_problems, spec["device"]).items()
+                            for p in ps]:
+                raise CaseError(problems)
+            n = len(client.nthreads())
+            log(f"Dask: scheduler {scheduler}, {n} worker{'' if n == 1 else 's'} now")
+        # the workers' current directory may differ (a batch job): every path they get is absolute
+        task_spec = {**spec, "output": Path(spec["output"]).resolve()}
+        queue, running = list(pending), {}
+        while queue or running:
+            slots = max(1, sum(client.nthreads().values()))  # a restarting worker has none yet
+            while queue and len(running) < slots:
+                label, p, out = item = queue.pop(0)
+                running[client.submit(run_point_task, task_spec, p, Path(out).resolve(), label, runner)] = item
+            try:
+                finished = distributed.wait(list(running), timeout=POLL_S, return_when="FIRST_COMPLETED").done
+            except TimeoutError:
+                continue
+            for future in finished:
+                label, p, out = running.pop(future)
+                try:
+                    row = future.result()
+                except Exception as exc:  # the task failed (its workers died, it could not be sent): a failed point
+                    row = {"key": point_key(p), "overrides": p, "device": spec["device"],
+                           "file": str(Path(out).relative_to(spec["output"])),
+                           "status": f"error: {type(exc).__name__}: {exc}"}
+                write(label, row)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def run_sweep(spec, runner=None, log=None, workers: int | None = None, scheduler: str | None = None) -> list[dict]:
+    """Run every point of ``spec`` that has no row yet; return the whole table.
+
+    In this process, point after point, unless ``workers`` (a local Dask cluster of that many worker processes)
+    or ``scheduler`` (the address of a running Dask scheduler) is given; then ``runner`` is pickled to the
+    workers and the rows come in the order the points finish."""
+
+    if workers is not None and scheduler is not None:
+        raise CaseError("--workers and --scheduler: give one (a local cluster of N workers, or a running one)")
+    if workers is not None and workers < 1:
+        raise CaseError(f"--workers {workers}: expected at least 1 worker")
+    if workers is not None or scheduler is not None:
+        _import_distributed()  # before any point: a sweep without the extra stops here
+    # before any point: each would record the same refusal (a running cluster's workers check their own devices)
+    if scheduler is None and (problems := device_problems(spec["device"])):
         raise CaseError(problems)
     runner = runner or run
     log = log if log is not None else (lambda msg: print(msg, file=sys.stderr, flush=True))
@@ -320,14 +432,23 @@ def run_sweep(spec, runner=None, log=None) -> list[dict]:
     done = finished_keys(table)
     grid_keys = [k for axis in spec["grid"] for k in axis.split(",")]
     todo = points(spec)
-    for n, p in enumerate(todo, 1):
-        key = point_key(p)
-        if key in done:
-            log(f"[{n}/{len(todo)}] done already: {key}")
-            continue
-        log(f"[{n}/{len(todo)}] running: {key}")
-        row = {"key": key, **run_point(spec, p, outdir / "runs" / run_file_name(p, grid_keys), runner, log)}
+
+    def write(label, row):  # this process is the table's only writer
         with table.open("a") as f:
             f.write(json.dumps(row, default=float) + "\n")
-        log(f"[{n}/{len(todo)}] {row['status']}")
+        log(f"{label} {row['status']}")
+
+    pending = []
+    for n, p in enumerate(todo, 1):
+        key, label, out = point_key(p), f"[{n}/{len(todo)}]", outdir / "runs" / run_file_name(p, grid_keys)
+        if key in done:
+            log(f"{label} done already: {key}")
+        elif workers is None and scheduler is None:
+            log(f"{label} running: {key}")
+            write(label, {"key": key, **run_point(spec, p, out, runner, log)})
+        else:
+            log(f"{label} queued: {key}")
+            pending.append((label, p, out))
+    if pending:
+        _run_distributed(spec, pending, runner, log, write, workers, scheduler)
     return read_table(table)
