@@ -227,6 +227,7 @@ class Solver:
                                           particle_major=self.lanes > 1)
         self.ghosts = Ghosts(model, nb.park)
         nb.ghost_count = self.ghosts.count  # the grid bins the live ghost slots only
+        nb.use_walls(model, self.ghosts.wall_of)
         self.scratch = Scratch(model.n_total, d, scheme.record, scheme.gradient == "quadratic")
         #: under "previous_step" the record the rates pass writes while it reads ``scratch``'s, by turns
         self.scratch_next = (Scratch(model.n_total, d, scheme.record)

@@ -45,6 +45,72 @@ def test_ghosts_mirror_particles_and_complete_the_support(device, no_slip):
     assert np.allclose(L[wall_row], np.eye(2), atol=0.02)
 
 
+def test_a_wall_mirrors_its_materials_for_those_it_acts_on(device):
+    """Two walls on one plane, as on the wedge's keel: one mirrors the solid (material 0) for the solid
+    alone, the other the water (1) for both. Every particle's list holds exactly the real points and the
+    ghosts (a source and its wall) within the list radius that a brute-force pass over the rule gives."""
+    water = Material("water", 1000.0, sound_speed=1480.0, fluid=True)
+    steel = Material("steel", 7800.0, 200e9, 0.3)
+    dx = 0.01
+    x = lattice(10, 8, dx) + np.random.default_rng(5).uniform(-0.2, 0.2, (80, 2)) * dx
+    x[:, 1] = np.abs(x[:, 1]) + 1e-4  # all above the wall y = 0
+    material = (x[:, 0] > 5 * dx).astype(np.int32)  # steel left, water right
+    n = len(x)
+    walls = [Wall((0.0, 0.0), (0.0, 1.0), no_slip=True, materials=(0,), acts_on=(0,)),
+             Wall((0.0, 0.0), (0.0, 1.0), materials=(1,))]
+    model = Model(x0=x, mass=np.where(material == 0, 7800.0, 1000.0) * dx * dx, material=material,
+                  kind=np.full(n, FREE, np.int32), v_prescribed=np.zeros((n, 2)), materials=[steel, water],
+                  dx=dx, h=1.5 * dx, walls=walls, ghost_capacity=120, device=device)
+    solver = Solver(model, get_scheme("riemann_p", "pu"))
+    solver.evaluate(model.state())
+    nb, gh = solver.neighbours, solver.ghosts
+    count = int(gh.count.numpy()[0])
+    src, wall = gh.source.numpy()[:count], gh.wall_of.numpy()[:count]
+    search = nb.radius + 0.5 * nb.skin
+    expect = {(i, w) for w in (0, 1) for i in range(n) if x[i, 1] < search and material[i] == w}
+    assert set(zip(src.tolist(), wall.tolist())) == expect and count == len(expect)
+    xg = x[src] * [1.0, -1.0]
+    listed, index = nb.count.numpy(), nb.index.numpy()
+    for i in range(n):
+        got = set(index[: listed[i], i].tolist())
+        real = {j for j in range(n) if j != i and np.linalg.norm(x[j] - x[i]) < nb.list_radius}
+        ghosts = {n + k for k in range(count) if np.linalg.norm(xg[k] - x[i]) < nb.list_radius
+                  and (wall[k] == 1 or material[i] == 0)}
+        assert got == real | ghosts, i
+    # both kinds were tested: a steel particle sees steel ghosts, a water particle sees water but no steel ghosts
+    seen = [{int(material[src[j - n]]) for j in index[: listed[i], i] if j >= n} for i in range(n)]
+    assert any(s == {0, 1} for s, m in zip(seen, material) if m == 0)
+    assert any(s == {1} for s, m in zip(seen, material) if m == 1)
+
+
+def test_a_rigid_wall_hides_the_other_material_behind_it(device):
+    """A clamp with ``rigid_behind`` (the wedge's chine): the steel it acts on sees no water beyond it, the
+    water still sees the steel, and the steel keeps seeing steel (brute force over the same positions)."""
+    water = Material("water", 1000.0, sound_speed=1480.0, fluid=True)
+    steel = Material("steel", 7800.0, 200e9, 0.3)
+    dx = 0.01
+    x = lattice(12, 6, dx)
+    material = (x[:, 0] > 6 * dx).astype(np.int32)
+    n = len(x)
+    clamp = Wall((5.5 * dx, 0.0), (-1.0, 0.0), no_slip=True, materials=(0,), acts_on=(0,), rigid_behind=True)
+    model = Model(x0=x, mass=np.where(material == 0, 7800.0, 1000.0) * dx * dx, material=material,
+                  kind=np.full(n, FREE, np.int32), v_prescribed=np.zeros((n, 2)), materials=[steel, water],
+                  dx=dx, h=1.5 * dx, walls=[clamp], ghost_capacity=60, device=device)
+    solver = Solver(model, get_scheme("riemann_p", "pu"))
+    solver.evaluate(model.state())
+    nb = solver.neighbours
+    listed, index = nb.count.numpy(), nb.index.numpy()
+    behind = x[:, 0] > 5.5 * dx
+    for i in range(n):
+        got = {j for j in index[: listed[i], i].tolist() if j < n}
+        near = {j for j in range(n) if j != i and np.linalg.norm(x[j] - x[i]) < nb.list_radius}
+        hidden = {j for j in near if material[i] == 0 and material[j] == 1 and behind[j]}
+        assert got == near - hidden, i
+    assert any(material[i] == 0 and any(material[j] == 1 for j in index[: listed[i], i] if j < n) for i in range(n)) \
+        is False  # here every water particle is behind the clamp
+    assert any(material[i] == 1 and any(material[j] == 0 for j in index[: listed[i], i] if j < n) for i in range(n))
+
+
 def test_ghost_density_is_hydrostatic_below_a_bottom_wall(device):
     """Water under gravity: a ghost mirrored 2d below the bottom wall carries the hydrostatic
     pressure of its depth, p_g - p_i = rho g 2d (eq. 50 with the hydrostatic sign)."""

@@ -25,6 +25,10 @@ consistent momentum sum, grad phi_g = R grad phi_i for scalars, grad U_g = R (gr
 -(grad U_i) R (no-slip), and grad sigma_g = (grad sigma_i) R (no-slip) or, row by row, the components
 of R sigma R with each gradient mirrored (free-slip).
 Unused slots have zero mass (they contribute nothing) and sit at a parking position.
+
+A wall mirrors the particles of its ``materials`` only, and its ghosts enter the neighbour lists of the
+particles of its ``acts_on`` only (`sim.model.Wall`; the list build filters them, `neighbours.py`): a clamp
+of the plate in water is the plate's alone.
 """
 
 from __future__ import annotations
@@ -41,15 +45,17 @@ wp.set_module_options({"enable_backward": False})  # no adjoints: nothing differ
 
 
 @wp.kernel
-def find_ghosts(x: wp.array(dtype=wp.vec2), wall_point: wp.array(dtype=wp.vec2), wall_normal: wp.array(dtype=wp.vec2),
+def find_ghosts(x: wp.array(dtype=wp.vec2), material: wp.array(dtype=wp.int32), wall_point: wp.array(dtype=wp.vec2),
+                wall_normal: wp.array(dtype=wp.vec2), wall_mirrors: wp.array(dtype=wp.int32),
                 n_walls: int, radius: float, capacity: int,
                 count: wp.array(dtype=wp.int32), source: wp.array(dtype=wp.int32), wall_of: wp.array(dtype=wp.int32)):
     i = wp.tid()
     for w in range(n_walls):
         dist = wp.dot(x[i] - wall_point[w], wall_normal[w])
+        mirrored = ((wall_mirrors[w] >> material[i]) & 1) == 1
         # dist > 0: the mirror of a particle on the wall would sit on the particle (r = 0 gives the pair
         # loops 0 / 0), and it would add nothing there, the smoothing gradient vanishing at r = 0
-        if dist > 0.0 and dist < radius:
+        if mirrored and dist > 0.0 and dist < radius:
             slot = wp.atomic_add(count, 0, 1)
             if slot < capacity:
                 source[slot] = i
@@ -165,7 +171,8 @@ class Ghosts:
             return
         self.count.zero_()
         wp.launch(find_ghosts, dim=m.n_real,
-                  inputs=[state.x, m.wall_point, m.wall_normal, m.n_walls, float(radius), m.ghost_capacity,
+                  inputs=[state.x, m.material, m.wall_point, m.wall_normal, m.wall_mirrors, m.n_walls, float(radius),
+                          m.ghost_capacity,
                           self.count, self.source, self.wall_of], device=m.device)
 
     def fill(self, state, scheme):

@@ -91,13 +91,43 @@ def _bin_points(x: wp.array(dtype=wp.vec2), n_real: int, ghost_count: wp.array(d
         wp.atomic_max(needed, 1, k + 1)
 
 
+@wp.struct
+class WallView:
+    """What the list build reads of the walls (`sim.model.Wall`): the wall of each ghost slot (points from
+    ``n_real`` on), each wall's acted-on and hiding material masks, and its plane."""
+
+    n_real: int
+    n_walls: int
+    ghost_wall: wp.array(dtype=wp.int32)
+    acts_on: wp.array(dtype=wp.int32)
+    hides: wp.array(dtype=wp.int32)
+    point: wp.array(dtype=wp.vec2)
+    normal: wp.array(dtype=wp.vec2)
+
+
+@wp.func
+def _seen(i: int, j: int, x: wp.array(dtype=wp.vec2), material: wp.array(dtype=wp.int32), walls: WallView):
+    """Whether particle i sees point j: a ghost only if its wall acts on i's material, and a point of
+    another material not beyond a wall that hides such points from i's (``rigid_behind``)."""
+    mi = material[i]
+    if j >= walls.n_real:
+        if ((walls.acts_on[walls.ghost_wall[j - walls.n_real]] >> mi) & 1) == 0:
+            return False
+    if material[j] != mi:
+        for w in range(walls.n_walls):
+            if ((walls.hides[w] >> mi) & 1) == 1 and wp.dot(x[j] - walls.point[w], walls.normal[w]) < 0.0:
+                return False
+    return True
+
+
 @wp.kernel
 def _fill_list(x: wp.array(dtype=wp.vec2), origin: wp.vec2, inv_size: float, nx: int, ny: int,
                cell_count: wp.array(dtype=wp.int32), items: wp.array2d(dtype=wp.int32), radius: float,
-               self_pairs: int, count: wp.array(dtype=wp.int32), index: wp.array2d(dtype=wp.int32),
-               needed: wp.array(dtype=wp.int32)):
+               self_pairs: int, material: wp.array(dtype=wp.int32), walls: WallView, count: wp.array(dtype=wp.int32),
+               index: wp.array2d(dtype=wp.int32), needed: wp.array(dtype=wp.int32)):
     """List every binned point within ``radius`` of point i (i itself when ``self_pairs``), sorted
-    by index, from the 3 x 3 cells around it (cells at least ``radius`` wide).
+    by index, from the 3 x 3 cells around it (cells at least ``radius`` wide), that i sees (`_seen`:
+    the walls' material rules, `sim.model.Wall`).
 
     Writes at most ``index.shape[0]`` entries; ``needed[0]`` receives the largest count."""
     i = wp.tid()
@@ -110,7 +140,8 @@ def _fill_list(x: wp.array(dtype=wp.vec2), origin: wp.vec2, inv_size: float, nx:
             c = _wrap(cell[1] + dy, ny) * nx + _wrap(cell[0] + dx, nx)
             for k in range(wp.min(cell_count[c], items.shape[1])):
                 j = items[c, k]
-                if (j != i or self_pairs == 1) and wp.length(x[j] - xi) < radius:
+                if ((j != i or self_pairs == 1) and wp.length(x[j] - xi) < radius
+                        and _seen(i, j, x, material, walls)):
                     if n < cap:
                         # insertion into the sorted prefix
                         m = int(n)
@@ -187,8 +218,14 @@ class Neighbours:
         self.inv_size = 1.0 / size
         self.cell_count = wp.zeros(self.nx * self.ny, dtype=wp.int32, device=device)
         self.items = wp.zeros((self.nx * self.ny, 0), dtype=wp.int32, device=device)
-        #: live ghost slots (the solver points it at its ghosts' counter; zero: no ghost is binned)
+        #: live ghost slots (the solver points it at its ghosts' counter; zero: no ghost is binned), the
+        #: material of every point and the walls' rules (`use_walls`; none by default)
         self.ghost_count = wp.zeros(1, dtype=wp.int32, device=device)
+        self.material = wp.zeros(n_points, dtype=wp.int32, device=device)
+        self.walls = WallView()
+        self.walls.n_real, self.walls.n_walls = n_real, 0
+        self.walls.ghost_wall = self.walls.acts_on = self.walls.hides = wp.zeros(1, dtype=wp.int32, device=device)
+        self.walls.point = self.walls.normal = wp.zeros(1, dtype=wp.vec2, device=device)
         # Parking spot for unused ghost slots, which are not binned: below-left of the domain.
         self.park = wp.vec2(*(lo - 4.5 * self.list_radius))
         self.count = wp.zeros(n_real, dtype=wp.int32, device=device)
@@ -198,6 +235,15 @@ class Neighbours:
         self.x_ref = wp.zeros(n_real, dtype=wp.vec2, device=device)
         self.flag = wp.ones(1, dtype=wp.int32, device=device)
         self.builds = wp.zeros(1, dtype=wp.int32, device=device)
+
+    def use_walls(self, model, ghost_wall: wp.array):
+        """List by the walls' material rules of ``model`` (`_seen`), its ghost slots' walls in ``ghost_wall``."""
+        self.material = model.material
+        w = WallView()
+        w.n_real, w.n_walls = model.n_real, model.n_walls
+        w.ghost_wall, w.acts_on, w.hides = ghost_wall, model.wall_acts_on, model.wall_hides
+        w.point, w.normal = model.wall_point, model.wall_normal
+        self.walls = w
 
     @property
     def capacity(self) -> int:
@@ -260,7 +306,8 @@ class Neighbours:
         self.bin(x)
         wp.launch(_fill_list, dim=self.n_real,
                   inputs=[x, self.origin, self.inv_size, self.nx, self.ny, self.cell_count, self.items,
-                          self.list_radius, 0, self.count, self.index, self.needed], device=self.device)
+                          self.list_radius, 0, self.material, self.walls, self.count, self.index, self.needed],
+                  device=self.device)
         wp.launch(_mark_built, dim=self.n_real, inputs=[x, self.x_ref, self.flag, self.builds], device=self.device)
 
     def overflow(self) -> str | None:
@@ -297,7 +344,8 @@ def neighbour_lists(x: np.ndarray, radius: float, device, max_neighbours: int = 
     count = wp.zeros(len(x), dtype=wp.int32, device=device)
     index = wp.full((max_neighbours, len(x)), -1, dtype=wp.int32, device=device)
     wp.launch(_fill_list, dim=len(x), inputs=[xa, nb.origin, nb.inv_size, nb.nx, nb.ny, nb.cell_count, nb.items,
-                                              float(radius), 1, count, index, nb.needed], device=device)
+                                              float(radius), 1, nb.material, nb.walls, count, index, nb.needed],
+              device=device)
     if int(nb.needed.numpy()[0]) > max_neighbours:
         raise RuntimeError(f"more than {max_neighbours} neighbours")
     c, l = count.numpy(), index.numpy()

@@ -96,10 +96,16 @@ class CantileverMode:
         return 2 * math.pi / self.omega
 
 
+ENDS = ("root", "both")  #: the clamped edges: x = 0 (a cantilever), or x = 0 and x = L (a clamped-clamped plate)
+
+
 def cantilever_modes(length: float, thickness: float, density: float, youngs_modulus: float, poisson_ratio: float,
                      plane: str = "strain", order: int = 2, refine: int = 8, element: str = "quad",
-                     n_modes: int = 2) -> list[CantileverMode]:
-    """The n_modes lowest eigenmodes (ascending omega) of the cantilever clamped on x = 0."""
+                     n_modes: int = 2, ends: str = "root") -> list[CantileverMode]:
+    """The n_modes lowest eigenmodes (ascending omega) of the strip clamped on x = 0 (``ends = "root"``)
+    or on x = 0 and x = L (``"both"``)."""
+    if ends not in ENDS:
+        raise ValueError(f"ends must be one of {ENDS}, not {ends!r}")
     try:
         _, elem_cls = _ELEMENTS[(element, order)]
     except KeyError:
@@ -110,7 +116,7 @@ def cantilever_modes(length: float, thickness: float, density: float, youngs_mod
     K = _stiffness(lam, mu).assemble(basis)
     M = density * _mass.assemble(basis)
     # every dof (both components, vertex and edge-midpoint nodes) on the x = 0 edge
-    clamped = basis.get_dofs(lambda p: np.isclose(p[0], 0.0)).all()
+    clamped = basis.get_dofs(lambda p: np.isclose(p[0], 0.0) | ((ends == "both") & np.isclose(p[0], length))).all()
     free = basis.complement_dofs(clamped)
     Kf, Mf = K[free][:, free].tocsc(), M[free][:, free].tocsc()
     k = min(n_modes, len(free) - 2)
@@ -136,23 +142,25 @@ def cantilever_modes(length: float, thickness: float, density: float, youngs_mod
 
 
 def cantilever_period(length: float, thickness: float, density: float, youngs_modulus: float, poisson_ratio: float,
-                      plane: str = "strain", order: int = 2, refine=(4, 8, 16), element: str = "quad") -> float:
+                      plane: str = "strain", order: int = 2, refine=(4, 8, 16), element: str = "quad",
+                      ends: str = "root") -> float:
     """First bending eigenperiod (s) of the clamped 2D cantilever: the lowest mode whose kinetic
     energy is mostly transverse. `refine` is the number of elements through the thickness (one
     mesh), or a sequence of them, each twice the previous, whose Richardson extrapolation is
     returned (the default: within 5e-6 of the converged period for L/H = 12.5 and 20, 5e-5 for
-    L/H = 5, where the corner singularity weighs more)."""
+    L/H = 5, where the corner singularity weighs more). ``ends = "both"``: the plate clamped at both ends."""
     if not isinstance(refine, (int, np.integer)):
         return cantilever_convergence(length, thickness, density, youngs_modulus, poisson_ratio, plane, order,
-                                      refine, element).extrapolated
+                                      refine, element, ends).extrapolated
     return _first_bending(length, thickness, density, youngs_modulus, poisson_ratio, plane, order, int(refine),
-                          element).period
+                          element, ends).period
 
 
 def _first_bending(length, thickness, density, youngs_modulus, poisson_ratio, plane, order, refine,
-                   element) -> CantileverMode:
+                   element, ends="root") -> CantileverMode:
     """The lowest mode whose kinetic energy is mostly transverse (the lowest mode for L/H >~ 1)."""
-    modes = cantilever_modes(length, thickness, density, youngs_modulus, poisson_ratio, plane, order, refine, element)
+    modes = cantilever_modes(length, thickness, density, youngs_modulus, poisson_ratio, plane, order, refine, element,
+                             ends=ends)
     bending = next((m for m in modes if m.transverse_fraction > 0.5), None)
     if bending is None:
         raise RuntimeError(f"no bending-dominated mode among the lowest eigenmodes (refine {refine})")
@@ -198,7 +206,7 @@ def richardson(periods, ratio: float = 2.0) -> tuple[float, float]:
 
 def cantilever_convergence(length: float, thickness: float, density: float, youngs_modulus: float,
                            poisson_ratio: float, plane: str = "strain", order: int = 2, refine=(2, 4, 8, 16),
-                           element: str = "quad") -> Convergence:
+                           element: str = "quad", ends: str = "root") -> Convergence:
     """First bending period on each mesh of `refine` (elements through the thickness, each twice
     the previous) and the Richardson-extrapolated period from the last three."""
     refine = tuple(int(n) for n in refine)
@@ -206,7 +214,8 @@ def cantilever_convergence(length: float, thickness: float, density: float, youn
         raise ValueError("each refinement must double the previous one")
     periods, dofs = [], []
     for n in refine:
-        bending = _first_bending(length, thickness, density, youngs_modulus, poisson_ratio, plane, order, n, element)
+        bending = _first_bending(length, thickness, density, youngs_modulus, poisson_ratio, plane, order, n, element,
+                                 ends)
         periods.append(bending.period)
         dofs.append(bending.n_dofs)
     T_inf, p = richardson(periods)

@@ -117,12 +117,39 @@ class Wall:
 
     ``no_slip`` selects the ghost velocity rule: ``u_g = 2 u_S - u_i`` (no-slip) or
     ``u_g = u_i + 2 ((u_S - u_i) . n) n`` (eq. 49 as printed, a free-slip mirror).
+
+    ``materials`` are the indices of the materials whose particles the wall mirrors, and ``acts_on``
+    those of the particles that see its ghosts (None: every material). A wall that clamps one solid
+    of a scene with water mirrors the solid for the solid alone; the wedge's plane of symmetry is two
+    walls, one mirroring the water for everything and one mirroring the plate for the water only (each
+    side is clamped on its own, so the plate does not see its mirror image).
+
+    ``rigid_behind``: the far side is a rigid body to the materials the wall acts on, which then see no
+    point of another material there, real or ghost: the wedge's clamps hold the plate to the keel and the
+    chine, and the water beyond them (the jet past the chine) loads those, not the plate.
     """
 
     point: tuple[float, float]
     normal: tuple[float, float]
     velocity: tuple[float, float] = (0.0, 0.0)
     no_slip: bool = False
+    materials: tuple[int, ...] | None = None
+    acts_on: tuple[int, ...] | None = None
+    rigid_behind: bool = False
+
+    def masks(self, n_materials: int) -> tuple[int, int]:
+        """(mirrored, acted on) as bit masks over the material indices (bit m: material m)."""
+        out = []
+        for name in ("materials", "acts_on"):
+            ids = getattr(self, name)
+            if ids is None:
+                out.append((1 << n_materials) - 1)
+                continue
+            bad = [m for m in ids if not 0 <= int(m) < n_materials]
+            if bad:
+                raise ValueError(f"Wall.{name} = {ids}: no material {bad[0]} (the model has {n_materials})")
+            out.append(sum(1 << int(m) for m in set(ids)))
+        return out[0], out[1]
 
 
 class Model:
@@ -144,7 +171,9 @@ class Model:
         v_prescribed: ``wp.array(vec2)`` velocity of PRESCRIBED particles [m/s], shape (n_real,).
         materials: ``wp.array(MaterialProps)``, shape (n_materials,).
         walls: list of :class:`Wall`; the arrays ``wall_point``, ``wall_normal``,
-            ``wall_velocity`` (vec2) and ``wall_no_slip`` (int32) mirror it.
+            ``wall_velocity`` (vec2), ``wall_no_slip``, ``wall_mirrors``, ``wall_acts_on`` and ``wall_hides``
+            (int32; the last three bit masks over the materials, `Wall.masks`; ``wall_hides``: ``acts_on`` of a
+            ``rigid_behind`` wall, else 0) mirror it.
         body_force: acceleration f [m/s^2] applied to free particles.
         ids: host ``np.ndarray`` (n_real,): the scene's number of the particle stored in each slot
             (``arange`` unless the model was :meth:`permuted`); outputs are written in that numbering.
@@ -192,13 +221,23 @@ class Model:
         nrm = np.zeros((nw, 2), np.float32)
         vel = np.zeros((nw, 2), np.float32)
         ns = np.zeros(nw, np.int32)
+        mirrors = np.zeros(nw, np.int32)
+        acts_on = np.zeros(nw, np.int32)
+        hides = np.zeros(nw, np.int32)
+        if self.walls and len(self.material_list) > 31:
+            raise ValueError("a model with walls takes at most 31 materials (the walls' material bit masks)")
         for k, w in enumerate(self.walls):
             n = np.asarray(w.normal, np.float64)
             pts[k], nrm[k], vel[k], ns[k] = w.point, n / np.linalg.norm(n), w.velocity, int(w.no_slip)
+            mirrors[k], acts_on[k] = w.masks(len(self.material_list))
+            hides[k] = acts_on[k] if w.rigid_behind else 0
         self.wall_point = wp.array(pts, dtype=wp.vec2, device=d)
         self.wall_normal = wp.array(nrm, dtype=wp.vec2, device=d)
         self.wall_velocity = wp.array(vel, dtype=wp.vec2, device=d)
         self.wall_no_slip = wp.array(ns, dtype=wp.int32, device=d)
+        self.wall_mirrors = wp.array(mirrors, dtype=wp.int32, device=d)
+        self.wall_acts_on = wp.array(acts_on, dtype=wp.int32, device=d)
+        self.wall_hides = wp.array(hides, dtype=wp.int32, device=d)
 
         self.kind_host = np.asarray(kind, np.int32)
         self.mass_host = np.asarray(mass, np.float64)
