@@ -21,6 +21,7 @@ from warpsph.schemes.base import MOMENTUM_OPTIONS, MUSCL_OPTIONS, QUADRATIC_SCHE
 from warpsph.solver import Solver
 
 ALU = Material("aluminium", 2700.0, 70e9, 0.33)
+WATER = Material("water", 1000.0, sound_speed=1480.0, fluid=True)
 ALPHA, DELTA, H = 0.5, 0.1, 1.5e-3
 VARIANTS = [(s, m, mom) for s, ms in MUSCL_OPTIONS.items() for m in ms for mom in MOMENTUM_OPTIONS]
 
@@ -97,18 +98,23 @@ def _reference(scheme, muscl, momentum, a, b, x_ji, gW, Vj, mats):
     e, t, d = x_ji / r, np.array([-x_ji[1], x_ji[0]]) / r, 0.5 * x_ji
     sig_i, sig_j = a["S"] - a["p"] * np.eye(2), b["S"] - b["p"] * np.eye(2)
     consistent = momentum == "consistent" and a["material"] == b["material"]
+    solid_pair = consistent and not mi.fluid  # the consistent momentum: pairs of one solid; a fluid's is the paper's
     vbar = 0.5 * (a["v"] + b["v"])
     if scheme in ("plain", "delta"):
         drho = 0.0 if consistent else -a["rho"] * (b["v"] - a["v"]) @ gW * Vj  # eq. 16's first sum
-        if consistent:
+        if solid_pair:
             acc = (sig_i @ (a["L"] @ gW) - sig_j @ (b["L"] @ -gW)) * Vj / a["rho"]
         else:
             acc = (sig_i + sig_j) @ gW * Vj / a["rho"]  # eq. 17
         if scheme == "delta":
-            psi = 2 * (b["rho"] - a["rho"]) * x_ji / r**2 - (a["grad_rho"] + b["grad_rho"])  # eq. 18
-            drho += DELTA * H * mi.c0 * psi @ gW * Vj
+            z = mi.c0 * mi.density
+            if a["material"] == b["material"]:  # the diffusion within a material only
+                psi = 2 * (b["rho"] - a["rho"]) * x_ji / r**2 - (a["grad_rho"] + b["grad_rho"])  # eq. 18
+                drho += DELTA * H * mi.c0 * psi @ gW * Vj
+            else:  # two materials: the viscosity with the impedances' harmonic mean
+                z = 2 * z * mj.c0 * mj.density / (z + mj.c0 * mj.density)
             pi = (b["v"] - a["v"]) @ x_ji / r**2  # eq. 21
-            acc = acc + ALPHA * H * mi.c0 * mi.density / a["rho"] * pi * gW * Vj
+            acc = acc + ALPHA * H * z / a["rho"] * pi * gW * Vj
         return drho, acc, np.zeros(2)
     vL, vR, rhoL, rhoR = a["v"], b["v"], a["rho"], b["rho"]
     if muscl != "none":
@@ -120,9 +126,12 @@ def _reference(scheme, muscl, momentum, a, b, x_ji, gW, Vj, mats):
             rhoL, rhoR = mi.density + pL / mi.c0**2, mj.density + pR / mj.c0**2  # eq. 13 inverted
         u, s = exact(vL @ e, -pL, rhoL * mi.c0, vR @ e, -pR, rhoR * mj.c0)
         p_star = -s
-        if consistent:
+        if solid_pair:
             acc = (sig_i @ (a["L"] @ gW) - sig_j @ (b["L"] @ -gW)) * Vj / a["rho"]
             acc = acc - 2 * (p_star - 0.5 * (a["p"] + b["p"])) * gW * Vj / a["rho"]
+            drho = -2 * a["rho"] * (u * e - vbar) @ gW * Vj
+        elif consistent:  # a fluid: eq. 29, the continuity's consistent part
+            acc = -2 * p_star * gW * Vj / a["rho"]
             drho = -2 * a["rho"] * (u * e - vbar) @ gW * Vj
         else:
             acc = -2 * p_star * gW * Vj / a["rho"]  # eq. 29
@@ -142,11 +151,17 @@ def _reference(scheme, muscl, momentum, a, b, x_ji, gW, Vj, mats):
         rhoR = mj.density - (sR[0] + sR[1] + sR[3]) / 3 / mj.c0**2
     tL, tR = _tensor(sL) @ e, _tensor(sR) @ e
     un, sn = exact(vL @ e, tL @ e, rhoL * mi.cl, vR @ e, tR @ e, rhoR * mj.cl)
-    _, st = exact(vL @ t, tL @ t, rhoL * mi.ct, vR @ t, tR @ t, rhoR * mj.ct)
+    if mi.ct + mj.ct > 0:
+        _, st = exact(vL @ t, tL @ t, rhoL * mi.ct, vR @ t, tR @ t, rhoR * mj.ct)
+    else:  # two fluids: no shear wave, the mean shear traction (`physics.riemann.solve_stress`)
+        st = 0.5 * (tL @ t + tR @ t)
     traction = sn * e + st * t
-    if consistent:
+    if solid_pair:
         acc = (sig_i @ (a["L"] @ gW) - sig_j @ (b["L"] @ -gW)) * Vj / a["rho"]
         acc = acc + 2 * (gW @ e) * Vj / a["rho"] * (traction - 0.5 * (sig_i + sig_j) @ e)
+        drho = -2 * a["rho"] * (un * e - vbar) @ gW * Vj
+    elif consistent:  # a fluid: eq. 43, the continuity's consistent part
+        acc = 2 * (gW @ e) * Vj / a["rho"] * traction
         drho = -2 * a["rho"] * (un * e - vbar) @ gW * Vj
     else:
         acc = 2 * (gW @ e) * Vj / a["rho"] * traction  # eq. 43
@@ -158,9 +173,14 @@ def _reference(scheme, muscl, momentum, a, b, x_ji, gW, Vj, mats):
 def test_pair_flux_is_the_papers(device, scheme, muscl, momentum):
     rng = np.random.default_rng(43)
     n, dx = 200, 1e-3
-    mats = [STEEL, ALU]
-    A, B = _side(rng, n, mats, dx), _side(rng, n, mats, dx)
+    mats = [STEEL, ALU, WATER]
+    A, B = _side(rng, n, mats[:2], dx), _side(rng, n, mats[:2], dx)
     B["material"][: n // 2] = A["material"][: n // 2]  # half the pairs of one material (the consistent sums)
+    for side in (A, B):  # a quarter of water against water (the consistent continuity, the paper's momentum)
+        water = _side(rng, n // 4, [WATER], dx)
+        for key, val in water.items():
+            side[key][: n // 4] = val
+        side["material"][: n // 4] = 2
     ang = rng.uniform(0, 2 * np.pi, n)
     x_ji = dx * rng.uniform(0.5, 2.0, n)[:, None] * np.stack([np.cos(ang), np.sin(ang)], 1)
     gW = -rng.uniform(1e5, 1e6, n)[:, None] * x_ji  # grad_i W_ij = -F x_ji, F > 0
@@ -221,7 +241,6 @@ def test_affine_velocity_gives_the_exact_rates(device, scheme, muscl, gradient, 
     np.testing.assert_allclose(r.drho.numpy()[: len(x)][inner], -STEEL.density * np.trace(A), rtol=tol)
 
 
-WATER = Material("water", 1000.0, sound_speed=1480.0, fluid=True)
 
 
 @pytest.mark.parametrize("muscl", MUSCL_OPTIONS["riemann_sigma"])

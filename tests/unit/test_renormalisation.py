@@ -57,6 +57,32 @@ def test_quadratic_fit_is_exact_for_quadratic_fields_up_to_the_free_surface(devi
     assert err["linear"][edge].max() > 0.05 * scale  # the error the quadratic fit removes
 
 
+def test_a_fluid_keeps_the_linear_fit(device):
+    """The quadratic fit is a solid's: a fluid particle's grad U, L and K are the linear fit's (K = 0), where
+    the fit on the same support differs from it by tens of per cent (the block's edges, a quadratic field).
+    Water under the quadratic fit blew the wedge up at 0.17 ms (H/dx = 3)."""
+    from warpsph.sim.model import Material
+
+    water = Material("water", 1000.0, sound_speed=1480.0, fluid=True)
+    dx = 0.01
+    x = lattice(16, 8, dx)
+    X, Y = x[:, 0] / dx, x[:, 1] / dx
+    v = np.stack([X * Y + 0.3 * X * X, 0.5 * Y * Y - X * Y], axis=1)
+    out = {}
+    for name, material in (("water", water), ("steel", STEEL)):
+        for gradient in ("linear", "quadratic"):
+            model = block_model(x, dx, device, material=material)
+            solver = Solver(model, get_scheme("delta", "none", gradient))
+            solver.evaluate(model.state(v=v))
+            sc = solver.scratch
+            out[name, gradient] = (sc.grad_v.numpy()[: len(x)], sc.L.numpy()[: len(x)], sc.K.numpy()[: len(x)])
+    for a, b in zip(out["water", "quadratic"], out["water", "linear"]):
+        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-6 * np.abs(b).max())
+    assert np.all(out["water", "quadratic"][2] == 0.0)
+    steel_change = np.abs(out["steel", "quadratic"][0] - out["steel", "linear"][0]).max()
+    assert steel_change > 0.05 * np.abs(out["steel", "linear"][0]).max()  # the fit the fluid does not take
+
+
 @pytest.mark.parametrize("muscl", ["test1", "test2"])
 def test_stress_gradients_of_linear_fields_are_exact_in_the_rows_the_scheme_reads(device, muscl):
     """grad sigma of a linear stress field, exact in the interior in the rows the MUSCL variant reconstructs

@@ -225,13 +225,15 @@ def gradient_kernel(need_rho: bool, need_p: bool, sigma_rows: tuple, quadratic: 
         Li = L_lin
         Kt = wp.transpose(mat23())
         if wp.static(quadratic):
-            reg = Q_REGULARISATION * wp.trace(Q) + 1.0e-30
-            K = B * wp.inverse(Q + reg * wp.identity(n=3, dtype=float))
-            Li = guarded_inverse(M - K * wp.transpose(B), EIG_FLOOR_QUADRATIC)
-            f.K[i] = K
             f.grad_v_slope[i] = gv * L_lin
-            Kt = wp.transpose(K)
-            gv -= gv2 * Kt
+            K = mat23()
+            if f.materials[material_i].fluid == 0:  # a solid's fit; a fluid keeps the linear one (module docstring)
+                reg = Q_REGULARISATION * wp.trace(Q) + 1.0e-30
+                K = B * wp.inverse(Q + reg * wp.identity(n=3, dtype=float))
+                Li = guarded_inverse(M - K * wp.transpose(B), EIG_FLOOR_QUADRATIC)
+                Kt = wp.transpose(K)
+                gv -= gv2 * Kt
+            f.K[i] = K
         f.L[i] = Li
         gv = gv * Li
         f.grad_v[i] = gv

@@ -52,9 +52,12 @@ def riemann_p_flux(muscl: str, consistent: bool, quadratic: bool, one_material: 
         out = PairFlux()
         out.face_dv = (star[0] - wp.dot(vbar, e)) * e
         if wp.static(consistent) and b.material == a.material:
-            g = wp.static(weights)(a, b, x_ji, r, gW, prm)
-            out.acc = consistent_stress_force(cauchy(a.p, a.S), g[0], cauchy(b.p, b.S), g[1], a.rho, Vj)
-            out.acc += interface_pressure_force(star[1] - 0.5 * (a.p + b.p), a.rho, gW, Vj)
+            if mi.fluid == 0:  # the consistent momentum: pairs of one solid (`schemes.base.pair_weights`)
+                g = wp.static(weights)(a, b, x_ji, r, gW, prm)
+                out.acc = consistent_stress_force(cauchy(a.p, a.S), g[0], cauchy(b.p, b.S), g[1], a.rho, Vj)
+                out.acc += interface_pressure_force(star[1] - 0.5 * (a.p + b.p), a.rho, gW, Vj)
+            else:
+                out.acc = interface_pressure_force(star[1], a.rho, gW, Vj)
             out.drho = interface_density_rate(a.rho, vbar, star[0] * e, gW, Vj)
         else:
             out.drho = interface_density_rate(a.rho, a.v, star[0] * e, gW, Vj)

@@ -81,11 +81,14 @@ def riemann_sigma_flux(muscl: str, consistent: bool, quadratic: bool, one_materi
         out = PairFlux()
         out.face_dv = (star[0] - wp.dot(vbar, e)) * e
         if wp.static(consistent) and b.material == a.material:
-            sig_i = cauchy(a.p, a.S)
-            sig_j = cauchy(b.p, b.S)
-            g = wp.static(weights)(a, b, x_ji, r, gW, prm)
-            out.acc = consistent_stress_force(sig_i, g[0], sig_j, g[1], a.rho, Vj)
-            out.acc += interface_traction_force(traction - 0.5 * ((sig_i + sig_j) * e), a.rho, wp.dot(gW, e), Vj)
+            if mi.fluid == 0:  # the consistent momentum: pairs of one solid (`schemes.base.pair_weights`)
+                sig_i = cauchy(a.p, a.S)
+                sig_j = cauchy(b.p, b.S)
+                g = wp.static(weights)(a, b, x_ji, r, gW, prm)
+                out.acc = consistent_stress_force(sig_i, g[0], sig_j, g[1], a.rho, Vj)
+                out.acc += interface_traction_force(traction - 0.5 * ((sig_i + sig_j) * e), a.rho, wp.dot(gW, e), Vj)
+            else:
+                out.acc = interface_traction_force(traction, a.rho, wp.dot(gW, e), Vj)
             out.drho = interface_density_rate(a.rho, vbar, star[0] * e, gW, Vj)
         else:
             out.drho = interface_density_rate(a.rho, a.v, star[0] * e, gW, Vj)
