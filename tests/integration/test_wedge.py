@@ -1,5 +1,5 @@
 """Fluid particles and the wedge impact (SPEC 7.2): water at rest, Wagner's keel pressure,
-fluid constitutive law, and the half model against the full one."""
+fluid constitutive law, and the plate's clamps against the FEM strip clamped at both ends."""
 
 import math
 from pathlib import Path
@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 import warpsph
-from warpsph.sim.model import FREE, PRESCRIBED, Material, Model, Wall
+from warpsph.analysis.report import zero_crossings
+from warpsph.scenes.wedge import build_wedge
+from warpsph.sim.model import FREE, Material, Model, Wall
 from warpsph.schemes import get_scheme
 from warpsph.solver import Solver
 from warpsph.analysis.stability import assess_file
@@ -83,9 +85,9 @@ def test_early_keel_pressure_near_wagner(wagner_run):
 
     Before 0.2 ms the keel probe (radius 2h = 4 cm at H/dx = 3) still holds the spray root and the
     impact transient; after 0.6 ms the plate's deflection relieves the keel (an elastic wedge is not
-    Wagner's rigid one). Measured at H/dx = 3: Riemann-p 7.15 MPa (-11 %), Riemann-sigma 7.44 MPa (-7 %);
-    at H/dx = 4: 7.64 and 8.09 MPa. Riemann-sigma with each side of a water-plate pair reading its own
-    stress (`schemes.riemann_sigma.riemann_sigma_flux`) gave 6.09 MPa (-24 %) at H/dx = 3 and fails here.
+    Wagner's rigid one). Measured at H/dx = 3 with the accurate formulation (the default): Riemann-p 7.45 MPa
+    (-7 %), Riemann-sigma 7.54 MPa (-6 %); the paper formulation 6.64 and 6.07 MPa, which fail here; the
+    consistent momentum in the water too 4.56 MPa.
     """
     with h5py.File(wagner_run) as f:
         g = f["probes"]
@@ -115,6 +117,19 @@ def test_impact_transient_is_the_acoustic_interface_pressure(wagner_run):
     assert abs(pk[t <= 1e-4].max() / acoustic - 1.0) < 0.15, pk.max()
 
 
+def test_delta_sph_carries_the_impact(tmp_path):
+    """delta-SPH on the wedge, which the paper could not make work: the density diffusion within a material
+    only, the pressures alone in a water-plate pair and the viscosity of such a pair with the harmonic mean
+    of the two impedances (`schemes.central`). Keel pressure averaged over 0.2-0.6 ms within 15 % of
+    Wagner's at H/dx = 4: measured 8.60 MPa (+7 %; +17 % at H/dx = 3). With the diffusion across the
+    interface the run blows up at 0.14 ms (the accurate formulation; the paper's gives 1.3 GPa)."""
+    run = _wedge(tmp_path, "delta", **{"geometry.resolution": 4, "solver.scheme": "delta", "solver.muscl": "none"})
+    with h5py.File(run) as f:
+        t, pk = f["probes/time"][()], f["probes/keel_pressure"][()]
+    early = pk[(t >= 2e-4) & (t <= 6e-4)].mean()
+    assert abs(early / wagner_keel_pressure(1000.0, 30.0, 10.0) - 1.0) < 0.15, early
+
+
 def test_fluid_has_no_deviatoric_stress_and_eos_pressure(wagner_run):
     """G = 0 keeps S = 0 in the fluid (eq. 12), and even under Riemann-sigma, which integrates the
     solid pressure from the stress rate, the fluid pressure is the EOS p = c0^2 (rho - rho0)."""
@@ -129,56 +144,97 @@ def test_fluid_has_no_deviatoric_stress_and_eos_pressure(wagner_run):
 
 
 def test_energy_detector_does_not_apply_to_the_driven_wedge(wagner_run):
-    """The wedge's supports are driven at 30 m/s: they do work on the water, whose kinetic energy grows
-    beyond the start's (the free plate's), so `stability.energy_growth`'s premise, a body that can only
-    lose kinetic energy, does not hold and the file's assessment marks it not applicable. Applied, the
-    detector failed every full wedge run (H/dx = 3, Riemann-sigma + test1: 1.2 x the start's at 0.79 ms,
-    3.7 x by 2.5 ms; a sweep's rows included); this run of 0.6 ms reaches 1.19 x."""
+    """The wedge is driven at 30 m/s: it does work on the water, whose kinetic energy (in the lab frame, the
+    probe's) grows beyond the start's (the plate's), so `stability.energy_growth`'s premise, a body that can
+    only lose kinetic energy, does not hold and the file's assessment marks it not applicable
+    (``info.driven``). Applied, the detector failed every full wedge run (H/dx = 3, Riemann-sigma + test1:
+    1.2 x the start's at 0.79 ms, 3.7 x by 2.5 ms)."""
     with h5py.File(wagner_run) as f:
         e = f["probes/kinetic_energy"][()]
+        plate = 0.5 * 2700.0 * 0.04 * 0.6 / np.cos(np.radians(10.0)) * 30.0**2  # the plate at V, the water at rest
+    assert e[0] == pytest.approx(plate, rel=1e-3)
     assert e.max() > 1.1 * e[0]  # the growth that the detector reads as energy creation
     a = assess_file(wagner_run)
     (energy,) = [x for x in a.findings if x.detector == "energy_growth"]
     assert not energy.failed and not energy.applicable and math.isnan(energy.value)
-    assert "prescribed particles move" in energy.detail
+    assert "driven" in energy.detail
     assert a.healthy, a.failed_detectors
 
 
-def test_solid_snapshot_stress_and_supports(wagner_run):
+def test_solid_snapshot_stress_and_clamps(wagner_run):
     """The snapshot's full Cauchy stress of the plate holds p = -tr(sigma) / 3 (eq. 4; sigma_zz from the
-    plane strain S_zz = -(S_xx + S_yy)), and the supports (PRESCRIBED) move with the wedge: u = (0, -V) t,
-    t counted from the start, the contact time t_c before the output clock's zero."""
+    plane strain S_zz = -(S_xx + S_yy)). Every plate particle is free: the clamps are ghost walls at keel
+    and chine (their period: `test_dry_plate_is_clamped_at_both_ends_of_the_side`)."""
     with h5py.File(wagner_run) as f:
-        t_c, n_s = f.attrs["info.first_contact_time"], int(f.attrs["info.n_solid"])
+        n_s = int(f.attrs["info.n_solid"])
         s = f["snapshots"][str(len(f["snapshots"]) - 1)]
-        t, u, kind = s.attrs["time"], s["u"][()][:n_s], s["kind"][()][:n_s]
+        kind = s["kind"][()][:n_s]
         stress, p = s["stress"][()][:n_s].astype(np.float64), s["p"][()][:n_s]
+        assert f.attrs["info.free_span"] == pytest.approx(0.6 / np.cos(np.radians(10.0)))
     assert np.abs(p).max() > 1e6  # the plate is loaded
     np.testing.assert_allclose(-np.trace(stress, axis1=1, axis2=2) / 3, p, atol=1e-5 * np.abs(p).max())
-    supports = kind == PRESCRIBED
-    assert t > 0 and supports.sum() > 0
-    np.testing.assert_allclose(u[supports], np.broadcast_to([0.0, -30.0 * (t + t_c)], (supports.sum(), 2)),
-                               rtol=1e-4, atol=1e-9)
+    assert np.all(kind == FREE)
+
+
+def _dry_plate_period(device, scheme, muscl, resolution, shorten=0):
+    """Period of the wedge's plate alone (no water), started in the first clamped-clamped mode shape of
+    Euler-Bernoulli (velocity 0.5 m/s at mid-span along the normal), over the FEM period of the plane-strain
+    strip of the side's length clamped at both ends. ``shorten``: clamp walls moved that many columns into the
+    side (the earlier supports: prescribed columns covering 2h inside the span)."""
+    from dataclasses import replace
+
+    fem = pytest.importorskip("warpsph.references.fem", reason="scikit-fem is not installed")  # the test extra has it
+    case = warpsph.load_case(WEDGE, {"geometry.resolution": resolution, "solver.scheme": scheme, "solver.muscl": muscl})
+    scene = build_wedge(case, device, water=False)
+    m = scene.model
+    beta = np.radians(10.0)
+    t, nrm = np.array([np.cos(beta), np.sin(beta)]), np.array([-np.sin(beta), np.cos(beta)])
+    S, ds = scene.info["free_span"], scene.info["ds"]
+    if shorten:
+        walls = [replace(w, point=tuple(np.asarray(w.point) + shorten * ds * np.asarray(w.normal))) for w in m.walls]
+        m = Model(x0=m.x0.numpy(), mass=m.mass_host, material=m.material_host, kind=m.kind_host,
+                  v_prescribed=m.v_prescribed.numpy(), materials=m.material_list, dx=m.dx, h=m.h, walls=walls,
+                  ghost_capacity=m.ghost_capacity, device=device)
+    x0 = m.x0.numpy().astype(np.float64)
+    s = ((x0 - np.array([0.0, 0.1 * m.dx])) @ t) / S
+    k = 4.730040745  # first root of cos k cosh k = 1
+    sig = (np.cosh(k) - np.cos(k)) / (np.sinh(k) - np.sin(k))
+    phi = np.cosh(k * s) - np.cos(k * s) - sig * (np.sinh(k * s) - np.sin(k * s))
+    phi = np.where((s > 0) & (s < 1), phi, 0.0)
+    solver = Solver(m, get_scheme(scheme, muscl, "quadratic", "consistent"), integrator="leapfrog", cfl=0.3,
+                    bounds=scene.bounds)
+    a, b = m.state(v=0.5 * phi[:, None] / phi.max() * nrm), m.state()
+    dt = solver.stable_dt(a)
+    solver.set_dt(dt)
+    T_fem = fem.cantilever_period(S, 0.04, 2700.0, 67.5e9, 0.34, refine=(4, 8, 16), ends="both")
+    middle = np.abs(s - 0.5) < 0.6 * ds / S
+    times, w = [0.0], [0.0]
+    while times[-1] < 1.8 * T_fem:
+        solver.advance(a, b, 16)
+        times.append(times[-1] + 16 * dt)
+        w.append(float((a.u.numpy()[: m.n_real][middle] @ nrm).mean()))
+    c = zero_crossings(times, w)
+    return (c[2] - c[0]) / T_fem
 
 
 @pytest.mark.parametrize("scheme,muscl", [("riemann_p", "pu"), ("riemann_sigma", "test1")])
-def test_half_model_matches_full_model(tmp_path, scheme, muscl):
-    """The mirror at the keel (free-slip ghost wall) reproduces the full, two-sided model.
+def test_dry_plate_is_clamped_at_both_ends_of_the_side(device, scheme, muscl):
+    """The clamps are the reference problem's: the free span is the whole side, clamped at keel and chine
+    (no-slip ghost walls on the sections at right angles to the side), whatever dx. The plate alone then
+    vibrates with the period of the FEM strip clamped at both ends (1.7472 ms, Richardson-extrapolated
+    Q2 meshes): measured at H/dx = 6 with the accurate formulation, riemann_p + pu +3.6 %, riemann_sigma +
+    test1 +3.2 % (+2.3 % and +2.1 % at H/dx = 8; the paper formulation +14 % at 8). The supports the
+    wedge had before, columns covering 2h inside the span (3 columns a side here), give -9 %: the bound
+    fails them, as it does the clamp walls moved to where those supports ended."""
+    ratio = _dry_plate_period(device, scheme, muscl, 6)
+    assert abs(ratio - 1.0) < 0.05, ratio
 
-    Coarse (H/dx = 2) 0.4 ms runs. They agree to float32 rounding: on 1.2 ms runs the keel pressure
-    differs by 14 Pa rms (of 8 MPa) and the deflection by 4 nm (of 12 mm); the bound is 0.1 %. Under
-    Riemann-sigma the plate's ghosts must carry the mirror image of its shear stress: with S_g = S_i
-    (eq. 51) the keel pressure differs by 0.8 MPa rms and the deflection by 1.9 %."""
-    common = {"time.end": 4e-4, "geometry.resolution": 2, "solver.scheme": scheme, "solver.muscl": muscl}
-    half, full = (_wedge(tmp_path, m, **common, **{"geometry.model": m}) for m in ("half", "full"))
-    with h5py.File(half) as fh, h5py.File(full) as ff:
-        assert ff.attrs["info.n_fluid"] == 2 * fh.attrs["info.n_fluid"]
-        assert ff.attrs["info.n_solid"] == 2 * fh.attrs["info.n_solid"]
-        ph, pf = fh["probes/keel_pressure"][()], ff["probes/keel_pressure"][()]
-        wh, wf = fh["probes/midspan_deflection"][()], ff["probes/midspan_deflection"][()]
-    assert np.sqrt(np.mean((ph - pf) ** 2)) < 1e-3 * 8.0e6
-    assert np.abs(wh - wf).max() < 1e-3 * np.abs(wf).max() + 1e-8
-    assert np.abs(wf).max() > 1e-5  # the side did deflect
+
+def test_clamps_moved_into_the_span_fail_the_dry_plate_bound():
+    """The counter-case of the bound above: clamps 3 columns inside the side, the span the earlier supports
+    left free at H/dx = 6, shorten the period by about 9 % (T ~ span^2)."""
+    ratio = _dry_plate_period("cpu", "riemann_p", "pu", 6, shorten=3)
+    assert ratio < 0.95, ratio
 
 
 def test_wedge_summary_chart_references_and_solid_render(tmp_path, monkeypatch):
@@ -194,8 +250,7 @@ def test_wedge_summary_chart_references_and_solid_render(tmp_path, monkeypatch):
     c_dot = np.pi * 30.0 / (2 * np.tan(np.radians(10.0)))
     assert ref["spray_root_pressure"] == pytest.approx(0.5 * 1000.0 * c_dot**2, rel=1e-9)  # 35.7 MPa
     assert ref["spray_root_time_x045"] == pytest.approx(0.45 / c_dot, rel=1e-9)  # 1.68 ms
-    # free span at H/dx = 2: 30 columns of ds = 0.6 m / cos 10 deg / 30, minus 3 support columns at each end
-    span = 24 * 0.6 / np.cos(np.radians(10.0)) / 30
+    span = 0.6 / np.cos(np.radians(10.0))  # the free span: the whole side
     EI = 67.5e9 / (1 - 0.34**2) * 0.04**3 / 12
     assert ref["free_span"] == pytest.approx(span) and ref["static_deflection"] == pytest.approx(8.0176e6 * span**4 / (384 * EI), rel=1e-4)
     png = tmp_path / "probes.png"
@@ -207,10 +262,16 @@ def test_wedge_summary_chart_references_and_solid_render(tmp_path, monkeypatch):
     assert len(load_frame(run, "S_yy", 1e-4, solid=True).x) == n_solid < n == len(load_frame(run, "S_yy", 1e-4).x)
 
 
-def test_quadratic_fit_is_refused_for_the_wedge():
-    with pytest.raises(warpsph.CaseError, match="not available for the wedge"):
-        warpsph.load_case(WEDGE, {"solver.gradient": "quadratic", "solver.cfl": 0.2})
-    warpsph.load_case(WEDGE, {"solver.momentum": "consistent"})  # the consistent sums alone stay allowed
+def test_the_wedge_takes_the_accurate_formulation_for_its_plate():
+    """The wedge's default is the accurate formulation (the quadratic fit and the consistent momentum for the
+    plate's own pairs, the water keeping the linear fit and the paper's momentum; the leapfrog); the paper's
+    is one setting away."""
+    case = warpsph.load_case(WEDGE)
+    s = case.data["solver"]
+    assert (s["formulation"], s["gradient"], s["momentum"], s["integrator"]) == ("accurate", "quadratic", "consistent",
+                                                                                "leapfrog")
+    paper = warpsph.load_case(WEDGE, {"solver.formulation": "paper"}).data["solver"]
+    assert (paper["gradient"], paper["momentum"], paper["integrator"]) == ("linear", "paper", "midpoint")
 
 
 @pytest.mark.parametrize("key,value", [("material.density", 1e9), ("material.youngs_modulus", 1e20)])

@@ -33,10 +33,11 @@ def test_a_key_the_case_sets_keeps_its_value():
     assert _beam(**{"solver.formulation": "paper", "solver.momentum": "consistent"})[1:3] == ("linear", "consistent")
 
 
-@pytest.mark.parametrize("name,formulation", [("beam", "accurate"), ("rings", "paper"), ("wedge", "paper")])
+@pytest.mark.parametrize("name,formulation", [("beam", "accurate"), ("rings", "paper"), ("wedge", "accurate")])
 def test_a_case_without_the_key_takes_the_scene_s_formulation(tmp_path, name, formulation):
-    """The beam defaults to the accurate formulation; the rings and the wedge to the paper's (the quadratic fit
-    was measured unstable on both impacts). The shipped files say so, and a case that names none gets the same."""
+    """The beam and the wedge default to the accurate formulation (on the wedge the plate's: the water keeps the
+    linear fit and the paper's momentum); the rings to the paper's (the quadratic fit was measured unstable on
+    that impact). The shipped files say so, and a case that names none gets the same."""
     text = (CASES / f"{name}.toml").read_text()
     assert f'formulation = "{formulation}"' in text
     bare = tmp_path / f"{name}.toml"

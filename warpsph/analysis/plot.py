@@ -156,7 +156,7 @@ def _title(scene, data, attrs, t):
     g = data.get("geometry", {})
     res = f"{g.get('resolution')} layers across the wall" if scene == "rings" else f"H/dx = {g.get('resolution')}"
     if scene == "wedge":
-        res += f", {g.get('model', 'half')} model"
+        res += ", half model"
     t_end = float(data.get("time", {}).get("end", float("nan")))
     state, detail = run_state(attrs, float(t[-1]) if len(t) else float("nan"), t_end)
     head = f"{scene}: {attrs.get('scheme', '?')}, {res}, {state}"

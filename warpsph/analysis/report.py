@@ -449,7 +449,7 @@ def _mpa(v) -> str:
 def format_wedge_report(m: dict) -> str:
     why = m["not_measured"]
     q = m["ref_wagner_keel_pressure"]
-    lines = [_head(m, f", {m['model']} model, {m['n_solid']} plate + {m['n_fluid']} water particles"), _state_line(m),
+    lines = [_head(m, f", half model, {m['n_solid']} plate + {m['n_fluid']} water particles"), _state_line(m),
              f"reference: {m['reference']}"]
     for key, window in (("keel_mean_0.2_0.8ms", "0.2-0.8 ms"), ("keel_mean_0.8_1.6ms", "0.8-1.6 ms")):
         if m[key] is None:

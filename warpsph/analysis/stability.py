@@ -8,7 +8,8 @@ same functions serve a run's HDF5 file (:func:`assess_file`) and a live ``State`
 * ``energy_growth``: kinetic energy over the run against its maximum in a reference window at
   the start (an impulsively started elastic body can only lose kinetic energy to strain
   energy and dissipation, so sustained growth beyond the initial level is energy creation); not
-  applicable to a scene whose prescribed particles move and so do work on it (the wedge);
+  applicable to a driven scene, whose prescribed particles move or whose frame does work on it
+  (``info.driven``: the wedge);
 * ``clumping``: minimum pair distance over the initial spacing dx (tensile-instability
   clumping and fracture pull pairs together, < 0.5 dx); with the stress, how many of the close
   pairs are in tension along the pair, beside the share of all nearest pairs that are;
@@ -293,10 +294,11 @@ def assess_file(path, thresholds: Thresholds = Thresholds(), oscillator: str = "
         out.findings.append(non_finite(t, np.stack([g[k][:n] for k in names], axis=1)))
         snaps = sorted(snapshot_groups(f), key=lambda s: s.attrs["time"])
         if "kinetic_energy" in g:
-            if snaps and _driven(snaps[0]):
+            if f.attrs.get("info.driven") or (snaps and _driven(snaps[0])):
                 out.findings.append(not_applicable("energy_growth", thresholds.energy_factor,
-                                                   "prescribed particles move and do work on the scene "
-                                                   "(e.g. the wedge's supports), so its kinetic energy may grow"))
+                                                   "the scene is driven: prescribed particles or a "
+                                                   "moving frame (the wedge) do work on it, so its kinetic energy "
+                                                   "may grow"))
             else:
                 out.findings.append(energy_growth(t, g["kinetic_energy"][:n], thresholds.reference_time,
                                                   thresholds.energy_factor))

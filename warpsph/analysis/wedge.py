@@ -47,7 +47,7 @@ def summary(path) -> dict:
         data = json.loads(a["case_data"])
         return {
             "file": str(path), "scheme": str(a["scheme"]), "status": str(a.get("status", "unreadable")),
-            "resolution": data["geometry"]["resolution"], "model": data["geometry"]["model"],
+            "resolution": data["geometry"]["resolution"],
             "n_particles": int(a["n_particles"]), "n_solid": int(a["info.n_solid"]), "n_fluid": int(a["info.n_fluid"]),
             "water_width": float(a["info.water_width"]), "water_depth": float(a["info.water_depth"]),
             "n_steps": int(a["n_steps"]), "wall_time_s": float(a["wall_time_s"]), "device": str(a["device"]),
@@ -76,10 +76,8 @@ def references(path) -> dict:
     the static clamped-clamped mid-span deflection of the free span under the Wagner keel pressure."""
     with h5py.File(path) as f:
         d = json.loads(f.attrs["case_data"])
-        ds, layers = float(f.attrs["info.ds"]), int(f.attrs["info.clamp_layers"])
+        span = float(f.attrs["info.free_span"])
     g, m, V, rho = d["geometry"], d["material"], d["motion"]["velocity"], d["fluid"]["density"]
-    side = g["length"] / math.cos(math.radians(g["deadrise"]))
-    span = (round(side / ds) - 2 * layers) * ds
     q = wagner_keel_pressure(rho, V, g["deadrise"])
     return {"wagner_keel_pressure": q, "spray_root_pressure": wagner_spray_root_pressure(rho, V, g["deadrise"]),
             "spray_root_time_x045": PRESSURE_X[1][1] / wagner_expansion_speed(V, g["deadrise"]),
@@ -149,7 +147,7 @@ def main(argv=None) -> int:
     out = []
     for path in a.files:
         s = summary(path)
-        print(f"{Path(path).name}: {s['scheme']} H/dx={s['resolution']} {s['model']} n={s['n_particles']} "
+        print(f"{Path(path).name}: {s['scheme']} H/dx={s['resolution']} n={s['n_particles']} "
               f"({s['status']}, {s['wall_time_s']:.0f} s, {s['n_steps']} steps) keel peak {s['keel_peak'] / 1e6:.1f} MPa "
               f"at {s['keel_peak_time'] * 1e3:.3f} ms, keel mean 0.2-0.8 ms {s['keel_mean_0.2_0.8ms'] / 1e6:.2f} MPa, "
               f"0.8-1.6 ms {s['keel_mean_0.8_1.6ms'] / 1e6:.2f} MPa (Wagner {s['wagner_keel_pressure'] / 1e6:.2f}); "

@@ -7,7 +7,8 @@ host synchronisation; the host reads the buffer at output intervals.
 quantities: ``displacement`` (component c of u = x - x0, m), ``displacement_along``
 (u . d for the unit vector ``component = d``, m), ``stress`` (component (a, b) of the
 Cauchy stress, Pa; (2, 2) is sigma_zz), ``pressure`` (Pa), ``kinetic_energy``
-(sum 1/2 m |v|^2 over free particles, J per m of width; indices/weights unused),
+(sum 1/2 m |v + u_f|^2 over free particles, J per m of width, with the velocity ``component = u_f`` of
+the computing frame in the frame the energy is wanted in, zero if empty; indices/weights unused),
 ``strain_energy`` (elastic energy of the solid particles, free and prescribed, J per m of
 width: sum V (S:S / (4G) + p^2 / (2K)) with V = m / rho and the plane-strain S_zz =
 -(S_xx + S_yy); indices/weights unused), and
@@ -83,10 +84,11 @@ def _probe_pressure(p: wp.array(dtype=float), idx: wp.array(dtype=wp.int32), w: 
 
 @wp.kernel
 def _probe_kinetic(v: wp.array(dtype=wp.vec2), mass: wp.array(dtype=float), kind: wp.array(dtype=wp.int32),
-                   buf: wp.array2d(dtype=float), row: int, col: int):
+                   frame: wp.vec2, buf: wp.array2d(dtype=float), row: int, col: int):
     i = wp.tid()
     if kind[i] == FREE:
-        wp.atomic_add(buf, row, col, 0.5 * mass[i] * wp.dot(v[i], v[i]))
+        u = v[i] + frame
+        wp.atomic_add(buf, row, col, 0.5 * mass[i] * wp.dot(u, u))
 
 
 @wp.kernel
@@ -138,7 +140,9 @@ class ProbeSet:
             elif p.quantity == "pressure":
                 wp.launch(_probe_pressure, dim=len(idx), inputs=[state.p, idx, w, self.buf, row, col], device=m.device)
             elif p.quantity == "kinetic_energy":
-                wp.launch(_probe_kinetic, dim=m.n_real, inputs=[state.v, m.mass, m.kind, self.buf, row, col], device=m.device)
+                frame = wp.vec2(*p.component) if p.component else wp.vec2()
+                wp.launch(_probe_kinetic, dim=m.n_real, inputs=[state.v, m.mass, m.kind, frame, self.buf, row, col],
+                          device=m.device)
             elif p.quantity == "strain_energy":
                 wp.launch(_probe_strain_energy, dim=m.n_real,
                           inputs=[state.p, state.S, state.rho, m.mass, m.material, m.materials, self.buf, row, col],

@@ -230,12 +230,11 @@ def _particle_estimate(data: dict) -> int | None:
         if scene == "wedge":
             dx = g["thickness"] / g["resolution"]
             h = s["h_over_dx"] * dx
-            sides = 2 if g["model"] == "full" else 1
-            solid = sides * round(g["length"] / math.cos(math.radians(g["deadrise"])) / dx) * g["resolution"]
+            solid = round(g["length"] / math.cos(math.radians(g["deadrise"])) / dx) * g["resolution"]
             t_c = g["gap"] * dx / data["motion"]["velocity"]
             X, D = water_extent(g["length"], data["fluid"]["sound_speed"], t_c + data["time"]["end"], h)
             X, D = g["water_width"] or X, g["water_depth"] or D
-            return int(solid + sides * math.ceil(X / dx) * math.ceil(D / dx))
+            return int(solid + math.ceil(X / dx) * math.ceil(D / dx))
         if scene == "rings":
             dx = (g["outer_radius"] - g["inner_radius"]) / g["resolution"]
             return int(2 * math.pi * (g["outer_radius"] ** 2 - g["inner_radius"] ** 2) / dx ** 2 * 1.05) + 8
