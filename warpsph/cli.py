@@ -8,7 +8,7 @@
     warpsph plot FILE [--out PNG]
     warpsph view FILE [--field F] [--out GIF] [--solid]
     warpsph export FILE --vtk DIR
-    warpsph sweep SPEC [--device D] [--output DIR] [--set k=v ...] [--dry-run]
+    warpsph sweep SPEC [--device D] [--output DIR] [--set k=v ...] [--dry-run] [--workers N | --scheduler ADDRESS]
     warpsph chart TABLE... [--out DIR] [--prefix P] [--device-name NAME] [--markdown]
     warpsph render FILE... [--field NAME] [--time T] --out PNG [--solid]
     warpsph stability FILE [--json]
