@@ -56,6 +56,7 @@ from warpsph.engine.integrate import Advance, launch_advance, make_advance, make
 from warpsph.engine.loops import LoopBuild
 from warpsph.engine.neighbours import SKIN, Neighbours
 from warpsph.engine.rates import can_renormalise, launch_rates, rates_kernel
+from warpsph.physics.smoothing import W_numpy
 from warpsph.engine.renormalisation import launch_renormalise, renormalise_kernel
 from warpsph.schemes.base import Scheme, quadratic_max_cfl, scheme_problems
 from warpsph.sim.fields import NEIGHBOUR_GRADIENTS, GradientRecord, PairParams, make_fields
@@ -196,13 +197,17 @@ class Solver:
                  cfl: float = 0.3, bounds=None, use_graph: bool | None = None, skin: float = SKIN,
                  lanes: int | None = None, fused: bool = True, fast_math: bool = False,
                  max_registers: int | None = None, midpoint_gradients: str = "fresh",
-                 integrator: str = "midpoint"):
+                 integrator: str = "midpoint", artificial_stress: float = 0.0):
         problems = option_problems(scheme.name, scheme.muscl, scheme.gradient, scheme.momentum, integrator,
                                    midpoint_gradients)
         if not fused and integrator == "leapfrog":
             problems.append("the leapfrog's passes are fused (its kick and drift are in the pair loops)")
+        if not artificial_stress >= 0.0:
+            problems.append(f"solver.artificial_stress = {artificial_stress} must be >= 0 (0: none)")
         if problems:
             raise ValueError("; ".join(problems))
+        if artificial_stress > 0.0:  # the scheme's kernels with the term (`Scheme.artificial_stress`)
+            scheme = dataclasses.replace(scheme, artificial_stress=True)
         #: "midpoint": two evaluations of the rates a step; "extrapolated", "leapfrog": one (module docstring)
         self.integrator = integrator
         self.model = model
@@ -240,6 +245,8 @@ class Solver:
         self.prm = PairParams()
         self.prm.h, self.prm.radius = model.h, self.neighbours.radius
         self.prm.alpha, self.prm.delta = float(alpha), float(delta)
+        self.prm.stress_eps = float(artificial_stress)
+        self.prm.inv_w_dx = 1.0 / float(W_numpy(np.array([model.dx]), model.h)[0])
         self._fields = {}
         self._advances = {}
         self.fused = bool(fused)  #: advance inside the rates pass (see step)

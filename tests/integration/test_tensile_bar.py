@@ -29,9 +29,9 @@ AFFINE = {"stretch": np.diag([1.06, 0.96]), "half_compression": np.diag([0.5, 1.
 
 
 @functools.cache
-def bar(scheme, muscl, load, final_strain):
+def bar(scheme, muscl, load, final_strain, artificial_stress=0.0):
     return run_bar(scheme, muscl, "paper", load, "cpu", strain_rate=100.0, final_strain=final_strain, every=50,
-                   grip=6)
+                   grip=6, artificial_stress=artificial_stress)
 
 
 def samples(run, lo=0.0, hi=1.0):
@@ -127,3 +127,14 @@ def test_stabilised_schemes_delay_the_tensile_failure_but_do_not_prevent_it(sche
     clumps = scheme != "riemann_sigma"
     assert run["final"]["flagged"] is clumps, run["final"]
     assert any(s["flagged"] for s in late) is clumps, [s["p5"] for s in late]
+
+
+@pytest.mark.parametrize("scheme,muscl", [("plain", "none"), ("delta", "none"), ("riemann_p", "pu")])
+def test_the_artificial_stress_keeps_the_bar_from_clumping(scheme, muscl):
+    """Gray, Monaghan & Swift's artificial stress (epsilon 0.3, n = 4; `solver.artificial_stress`): no sample of the
+    bar is flagged to 8 % stretch, for plain SPH (flagged from 1.9 % without it) and the two schemes that clump
+    from 4.6 and 4.9 %. Measured with the accurate formulation it delays the onset (delta 3.7 -> 6.7 %, riemann_p+pu
+    4.4 -> 7.4 %) without preventing it (`python -m validation.rings.tensile_bar --artificial-stress 0.3`)."""
+    run = bar(scheme, muscl, "tension", 0.08, 0.3)
+    assert not run["blew_up"] and run["onset_strain"] is None, run["onset_strain"]
+    assert samples(run, 0.07)  # it reached 7 % and more

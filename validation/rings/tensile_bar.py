@@ -95,16 +95,18 @@ def bar(load: str, strain_rate: float, device, nx: int = NX, ny: int = NY, grip:
 
 
 def run_bar(scheme: str, muscl: str, formulation: str, load: str, device="cpu", strain_rate: float = 100.0,
-            final_strain: float = 0.06, every: int = 50, grip: int = GRIP) -> dict:
+            final_strain: float = 0.06, every: int = 50, grip: int = GRIP, artificial_stress: float = 0.0) -> dict:
     """One run to the nominal strain ``final_strain`` (the grips' strain, eps_dot t), the clumping measure every
     ``every`` (even) steps; the run's row: options, dt, steps, the samples and the summary (module docstring).
-    ``grip``: grip columns at each end (the free part keeps its NX x NY)."""
+    ``grip``: grip columns at each end (the free part keeps its NX x NY); ``artificial_stress``: its epsilon
+    (`Solver`)."""
     model, x0, v0, free = bar(load, strain_rate, device, grip=grip)
     opts = formulation_options(formulation)
     sch = warpsph.get_scheme(scheme, muscl, opts["solver.gradient"], opts["solver.momentum"])
     margin = 0.25 * (x0.max(axis=0) - x0.min(axis=0)).max()  # room for the stretch in the neighbour grid
     solver = warpsph.Solver(model, sch, cfl=opts["solver.cfl"], integrator=opts["solver.integrator"],
-                            bounds=(x0.min(axis=0) - margin, x0.max(axis=0) + margin))
+                            bounds=(x0.min(axis=0) - margin, x0.max(axis=0) + margin),
+                            artificial_stress=artificial_stress)
     a = model.state(v=v0)
     b = State(model.n_total, model.device)
     dt = solver.stable_dt(a)
@@ -172,6 +174,7 @@ def main(argv=None):
     p.add_argument("--final-strain", type=float, default=0.06, help="nominal strain at the end of each run")
     p.add_argument("--every", type=int, default=50, help="steps between samples (even)")
     p.add_argument("--grip", type=int, default=GRIP, help="grip columns at each end (the free part stays 40 x 10)")
+    p.add_argument("--artificial-stress", type=float, default=0.0, help="its epsilon (0: none)")
     args = p.parse_args(argv)
     if args.every <= 0 or args.every % 2:
         p.error("--every takes a positive even number of steps")
@@ -183,7 +186,7 @@ def main(argv=None):
         for formulation in FORMULATIONS:
             for load in LOADS:
                 r = run_bar(scheme, muscl, formulation, load, args.device, args.strain_rate, args.final_strain,
-                            args.every, args.grip)
+                            args.every, args.grip, args.artificial_stress)
                 rows.append(r)
                 print(table([r]).splitlines()[-1], f"({r['wall_s']:.1f} s)", file=sys.stderr, flush=True)
     try:

@@ -9,7 +9,7 @@ particle-to-particle scatter); the script prints the largest over the two column
 mid-span deflection, and their ratio, one line per resolution.
 
     python -m validation.wedge.clamp_scatter --resolutions 4 6 8 12 [--pressure 8e6] [--time 6e-4]
-        [--scheme riemann_p --muscl pu] [--formulation accurate|paper] [--json FILE]
+        [--scheme riemann_p --muscl pu] [--formulation accurate|paper] [--artificial-stress EPS] [--json FILE]
 
 A discretisation error would fall with resolution at a fixed load, and scale with the load; docs/results.md
 §3.1 has the measurement.
@@ -35,7 +35,7 @@ WEDGE = Path(__file__).resolve().parents[2] / "cases" / "wedge.toml"
 
 
 def clamp_scatter(resolution: int, pressure: float, time: float, scheme: str, muscl: str, formulation: str,
-                  device: str = "cpu") -> dict:
+                  device: str = "cpu", artificial_stress: float = 0.0) -> dict:
     case = warpsph.load_case(WEDGE, {"geometry.resolution": resolution, "solver.scheme": scheme,
                                      "solver.muscl": muscl, "solver.formulation": formulation})
     scene = build_wedge(case, device, water=False)
@@ -49,7 +49,7 @@ def clamp_scatter(resolution: int, pressure: float, time: float, scheme: str, mu
                    ghost_capacity=m.ghost_capacity, body_force=tuple(f * n), device=device)
     s = case.data["solver"]
     solver = Solver(loaded, get_scheme(scheme, muscl, s["gradient"], s["momentum"]), integrator=s["integrator"],
-                    cfl=s["cfl"], bounds=scene.bounds)
+                    cfl=s["cfl"], bounds=scene.bounds, artificial_stress=artificial_stress)
     a, b = loaded.state(), loaded.state()
     dt = solver.stable_dt(a)
     solver.set_dt(dt)
@@ -68,7 +68,7 @@ def clamp_scatter(resolution: int, pressure: float, time: float, scheme: str, mu
         scatter = max(scatter, float(np.abs(ut - A @ np.linalg.lstsq(A, ut, rcond=None)[0]).max()))
     mid = float((u[np.abs(along - scene.info["free_span"] / 2) < ds] @ n).mean())
     return {"resolution": resolution, "pressure": pressure, "time": steps * dt, "scheme": scheme, "muscl": muscl,
-            "formulation": formulation, "scatter_m": scatter, "midspan_m": mid, "ratio": scatter / mid}
+            "formulation": formulation, "artificial_stress": artificial_stress, "scatter_m": scatter, "midspan_m": mid, "ratio": scatter / mid}
 
 
 def main(argv=None) -> int:
@@ -80,11 +80,13 @@ def main(argv=None) -> int:
     p.add_argument("--muscl", default="pu")
     p.add_argument("--formulation", default="accurate", choices=sorted(FORMULATIONS))
     p.add_argument("--device", default="cpu")
+    p.add_argument("--artificial-stress", type=float, default=0.0, help="its epsilon (0: none)")
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
     rows = []
     for r in args.resolutions:
-        row = clamp_scatter(r, args.pressure, args.time, args.scheme, args.muscl, args.formulation, args.device)
+        row = clamp_scatter(r, args.pressure, args.time, args.scheme, args.muscl, args.formulation, args.device,
+                            args.artificial_stress)
         rows.append(row)
         print(f"H/dx = {r:3d}: clamp-column scatter {row['scatter_m'] * 1e6:8.1f} um, mid-span deflection "
               f"{row['midspan_m'] * 1e3:7.3f} mm, ratio {row['ratio']:.4f}", flush=True)

@@ -28,8 +28,9 @@ import warp as wp
 from warpsph.engine.integrate import Advance, Kick, advance_func, kick_func
 from warpsph.engine.loops import LoopBuild, flat, flat_size, lane_sum, launch_pairs, pair_thread
 from warpsph.physics.gradients import EIG_FLOOR, guarded_inverse, own_weight
+from warpsph.physics.momentum import artificial_stress, artificial_stress_force
 from warpsph.physics.smoothing import smoothing_funcs
-from warpsph.physics.stress import deviatoric_rate, sigma4, volumetric_rate
+from warpsph.physics.stress import cauchy, deviatoric_rate, sigma4, volumetric_rate
 from warpsph.sim.fields import Fields, PairParams, mat23, mat42
 from warpsph.sim.model import FREE
 
@@ -156,7 +157,8 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         raise ValueError("a rates pass that renormalises takes the linear fit only")
     if leapfrog and (renormalises or own_gradient or not fused or not scheme.consistent):
         raise ValueError("the leapfrog's rates pass is fused and takes the consistent momentum, nothing else")
-    _, F = smoothing_funcs(dim)
+    W, F = smoothing_funcs(dim)
+    stressed = scheme.artificial_stress
     advance = kick_func(scheme.stress_pressure) if leapfrog else advance_func(scheme.stress_pressure)
     Update = Kick if leapfrog else Advance
     flux = scheme.flux(build.one_material)
@@ -217,6 +219,9 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
         si = wp.vec4()
         if wp.static("gs" in gradients):
             si = sigma4(own.p, own.S)
+        R_i = wp.mat22()
+        if wp.static(stressed):
+            R_i = prm.stress_eps * artificial_stress(cauchy(own.p, own.S))
         # the partial sums, packed (`partial_sums`) and added to in place component by component: a sum
         # assigned inside the loop's branch costs a select per component and neighbour
         sums = wp.static(pack)(0.0, wp.vec2(), wp.mat22(), 0.0, wp.mat22(), wp.mat22(), wp.vec2(), wp.vec2(), mat42())
@@ -234,6 +239,10 @@ def rates_kernel(scheme, build: LoopBuild = LoopBuild(), fused: bool = False, ow
                 Vj = constants[j].mass * r * q
                 gW = -F(r, h) * x_ji
                 fl = wp.static(flux)(own, other, x_ji, r, other.rho * q, gW, Vj, prm)
+                if wp.static(stressed):  # within one solid
+                    if own.props.fluid == 0 and other.material == own.material:
+                        R_j = prm.stress_eps * artificial_stress(cauchy(other.p, other.S))
+                        fl.acc += artificial_stress_force(R_i, R_j, W(r, h) * prm.inv_w_dx, own.rho, gW, Vj)
                 face = wp.mat22()  # eq. 45's face term, plus the own grad U (eq. 30) under own_gradient
                 div = float(0.0)  # the own div U, apart, where the consistent continuity needs it
                 Mp = wp.mat22()  # the renormalising pass's sums (as in engine/renormalisation.py)

@@ -17,6 +17,32 @@ def central_stress_force(sig_i: wp.mat22, sig_j: wp.mat22, rho_i: float, gW: wp.
 
 
 @wp.func
+def artificial_stress(sig: wp.mat22) -> wp.mat22:
+    """-sigma's tensile principal part (in-plane, tension positive), R / epsilon of Gray, Monaghan & Swift
+    (2001): each positive principal stress with the projector on its direction, negated; zero in compression."""
+    m = 0.5 * (sig[0, 0] + sig[1, 1])
+    h = 0.5 * (sig[0, 0] - sig[1, 1])
+    d = wp.sqrt(h * h + sig[0, 1] * sig[0, 1])
+    l1 = m + d
+    l2 = m - d
+    out = wp.mat22()
+    if l2 >= 0.0:
+        out = -sig
+    elif l1 > 0.0:  # one tensile direction: l1 (sigma - l2 I) / (l1 - l2), with l1 - l2 = 2 d > 0
+        out = (-l1 / (2.0 * d)) * (sig - wp.diag(wp.vec2(l2, l2)))
+    return out
+
+
+@wp.func
+def artificial_stress_force(R_i: wp.mat22, R_j: wp.mat22, f: float, rho_i: float, gW: wp.vec2, Vj: float) -> wp.vec2:
+    """(R_i + R_j) f^4 grad W_ij V_j / rho_i with f = W(r_ij) / W(dx): the artificial stress of Gray, Monaghan &
+    Swift (2001, eq. 4.11 with n = 4), its R in stress units (epsilon times `artificial_stress`): a repulsion
+    between particles in tension that grows as they close up."""
+    f2 = f * f
+    return ((R_i + R_j) * gW) * (f2 * f2 * Vj * (1.0 / rho_i))
+
+
+@wp.func
 def consistent_stress_force(sig_i: wp.mat22, g_ij: wp.vec2, sig_j: wp.mat22, g_ji: wp.vec2, rho_i: float,
                             Vj: float) -> wp.vec2:
     """(sigma_i g_ij - sigma_j g_ji) V_j / rho_i, with g_ij the pair weight of i's gradient.

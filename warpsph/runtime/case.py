@@ -93,6 +93,9 @@ COMMON = {
                      "delta-SPH artificial viscosity"),
         "delta": Key(float, 0.1, lambda v: 0 <= v <= 1, "in [0, 1] (the time step covers the diffusive limit up to 1)",
                      "delta-SPH density diffusion"),
+        "artificial_stress": Key(float, 0.0, lambda v: 0 <= v <= 1, "in [0, 1]",
+                                 "epsilon of Gray, Monaghan & Swift's artificial stress between particles of one "
+                                 "solid in tension (n = 4); 0: none"),
         "cfl": Key(float, FROM_FORMULATION, lambda v: 0 < v <= 1.0, "in (0, 1]",
                    "Courant number on c_l + |U| (solver.formulation: accurate 0.3 with the leapfrog, 0.2 with the "
                    "midpoint, 0.1 with the extrapolated integrator; paper 0.3)"),

@@ -180,6 +180,7 @@ def _build(case: Case, dev, use_graph) -> _Sim:
     scene = build_scene(case, dev)
     model = scene.model
     solver = Solver(model, scheme, alpha=s["alpha"], delta=s["delta"], cfl=s["cfl"], bounds=scene.bounds,
+                    artificial_stress=s["artificial_stress"],
                     use_graph=use_graph, midpoint_gradients=s["midpoint_gradients"], fast_math=s["fast_math"],
                     integrator=s["integrator"])
     a = model.state(v=scene.velocity)
@@ -187,7 +188,7 @@ def _build(case: Case, dev, use_graph) -> _Sim:
     b.assign(a)
     probes = ProbeSet(scene.probes, model, _probe_rows(t_cfg, scene.time_origin))
     guard = Guard(model, scene.bounds, solver.neighbours.radius, case["run.max_energy_growth"])
-    return _Sim(case, scheme, model, solver, a, b, probes, guard, scene.info, scene.time_origin)
+    return _Sim(case, solver.scheme, model, solver, a, b, probes, guard, scene.info, scene.time_origin)
 
 
 def _build_attrs(sim: _Sim, dev) -> dict:

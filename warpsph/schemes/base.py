@@ -131,6 +131,9 @@ class Scheme:
     gradient: str = "linear"  #: renormalised gradient fit: "linear" (eq. 19-20) or "quadratic"
     momentum: str = "paper"  #: "paper" sums or the "consistent" (energy-conserving) central part
     record: GradientRecord = GradientRecord()  #: the renormalisation outputs ``flux`` reads of a neighbour
+    #: Gray, Monaghan & Swift's artificial stress between particles of one solid in tension (`engine/rates.py`;
+    #: its epsilon is the solver's, `PairParams.stress_eps`)
+    artificial_stress: bool = False
 
     def flux(self, one_material: bool = False):
         """wp.func (a, b, x_ji, r, inv_r, gW, Vj, prm) -> PairFlux (module docstring; ``one_material``: see
@@ -160,6 +163,7 @@ class Scheme:
     def label(self) -> str:
         base = self.name if self.muscl == "none" else f"{self.name}+{self.muscl}"
         extras = [o for o, default in ((self.gradient, "linear"), (self.momentum, "paper")) if o != default]
+        extras += ["artificial stress"] if self.artificial_stress else []
         return base + (f"[{','.join(extras)}]" if extras else "")
 
 

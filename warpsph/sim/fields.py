@@ -149,6 +149,8 @@ class PairParams:
     radius: float
     alpha: float  #: delta-SPH artificial viscosity coefficient
     delta: float  #: delta-SPH density diffusion coefficient
+    stress_eps: float  #: artificial stress epsilon (`Scheme.artificial_stress`)
+    inv_w_dx: float  #: 1 / W(dx, h), the artificial stress's reference
 
 
 @wp.struct
