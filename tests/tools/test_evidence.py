@@ -251,12 +251,14 @@ def test_rings_bulge_stays_inside_the_scene_bounds(tmp_path):
     """Through the impact the rings flatten and bulge in y past their outer radius; the scene's bounds
     (the guard's domain) must hold them: a run to 0.8 ms ends ok, with particles beyond the rings' initial
     height plus the guard's margin (0.061 m against 0.055 m; a box of the rings' own height stopped every
-    run at 0.54-0.74 ms as "particles outside the domain")."""
+    run at 0.54-0.74 ms as "particles outside the domain"). Without the artificial stress, which the case sets
+    and which holds the rings together (they bulge to 0.050 m with it)."""
     from warpsph.runtime.guard import MARGIN_CELLS
     from warpsph.physics.smoothing import SUPPORT
 
     case = warpsph.load_case(ROOT / "cases" / "rings.toml", {"time.end": 8e-4, "time.snapshot_interval": 4e-4,
-                                                              "time.progress_interval": 1e9})  # the case's dx = 1 mm
+                                                              "time.progress_interval": 1e9,
+                                                              "solver.artificial_stress": 0.0})  # the case's dx = 1 mm
     out = tmp_path / "rings.h5"
     res = warpsph.run(case, device="cpu", out=out, log=lambda msg: None)
     assert res.status == "ok", res.status

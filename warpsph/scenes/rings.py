@@ -85,8 +85,10 @@ def build_rings(case, device) -> Scene:
         STRAIN_ENERGY,
     ]
     # as high as wide: the rings flatten against each other and bulge in y (0.064 m at 1 ms, against the
-    # outer radius 0.04 m), which a box of the rings' own height would take for particles flying off
-    reach = off + g["outer_radius"] + 3 * SUPPORT * h
+    # outer radius 0.04 m), which a box of the rings' own height would take for particles flying off; and as
+    # far out as the rings can go by time.end once they have bounced apart (no faster than they came: the
+    # delta-SPH rings with the artificial stress left a box without that room at 1.7 ms)
+    reach = off + g["outer_radius"] + case["initial.speed"] * case["time.end"] + 3 * SUPPORT * h
     bounds = (np.array([-reach, -reach]), np.array([reach, reach]))
     info = {"dx": dx, "h": h, "particles_per_ring": n1, "c0": mat.c0, "cl": mat.cl, "ct": mat.ct}
     return Scene(model, v, probes, bounds, info)
