@@ -3,7 +3,11 @@
     python -m warpsph.analysis.wedge out/wedge.h5 [more.h5 ...] [--json docs/results/x.json]
         [--plot docs/figures/wedge_probes.png]
 
-Prints one line per file. ``--json`` writes, per file, the probe histories (time relative to
+Prints one line per file. The pressure peaks are given raw and after a centred moving average over
+``FILTER_WINDOW`` (50 us), which removes the acoustic ringing of the probes (periods of 10-20 us) and keeps
+the spray-root pulse (about 0.2 ms wide); sample the probes every few microseconds (``time.probe_interval``)
+for the filter to see the ringing rather than its alias. The deflection is also given at 1.0, 1.5, 2.0 and
+2.5 ms after first contact. ``--json`` writes, per file, the probe histories (time relative to
 first contact, s; pressures Pa; deflection m) decimated to the probe interval, with the run's
 attributes and the summary numbers. ``--plot PNG`` draws keel pressure, pressure at x = 0.45 m
 and mid-span deflection against time from first contact, one curve per file (paper fig. 8), with
@@ -28,6 +32,21 @@ from warpsph.runtime.output import check_run_file, probe_rows, run_attrs
 from warpsph.references.wagner import (static_midspan_deflection, wagner_expansion_speed, wagner_keel_pressure, wagner_spray_root_pressure)
 from warpsph.scenes.wedge import PRESSURE_X
 
+FILTER_WINDOW = 5e-5  #: s, the centred moving average of the pressure peaks (module docstring)
+DEFLECTION_TIMES = (1.0e-3, 1.5e-3, 2.0e-3, 2.5e-3)  #: s after first contact
+
+
+def moving_average(t, y, window: float = FILTER_WINDOW) -> np.ndarray:
+    """Centred moving average of ``y`` over ``window`` seconds, for samples at the uniform times ``t`` (the ends
+    average the samples they have)."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    if len(t) < 2:
+        return y.copy()
+    k = max(1, int(round(window / (t[1] - t[0]))))
+    k += 1 - k % 2  # odd: centred
+    box = np.ones(k)
+    return np.convolve(y, box, mode="same") / np.convolve(np.ones_like(y), box, mode="same")
+
 
 def summary(path) -> dict:
     with h5py.File(path) as f:
@@ -37,6 +56,7 @@ def summary(path) -> dict:
         pk, p45, w = g["keel_pressure"][:n], g["pressure_x045"][:n], g["midspan_deflection"][:n]
         a = run_attrs(f)
         after = t >= 0
+        p45f = moving_average(t, p45)
 
         def mean(lo, hi):
             """Mean keel pressure over [lo, hi] s; NaN unless the run covered the whole window (the mean over
@@ -55,6 +75,10 @@ def summary(path) -> dict:
             "wagner_keel_pressure": float(a["info.wagner_keel_pressure"]),
             "keel_peak": float(pk.max()), "keel_peak_time": float(t[np.argmax(pk)]),
             "keel_mean_0.2_0.8ms": mean(0.2e-3, 0.8e-3), "keel_mean_0.8_1.6ms": mean(0.8e-3, 1.6e-3),
+            "x045_peak_filtered": float(p45f[after].max()) if after.any() else float("nan"),
+            "x045_peak_filtered_time": float(t[after][np.argmax(p45f[after])]) if after.any() else float("nan"),
+            **{f"deflection_{T * 1e3:.1f}ms": float(np.interp(T, t, w)) if t[-1] >= T * (1 - 1e-9) else float("nan")
+               for T in DEFLECTION_TIMES},
             "x045_peak": float(p45[after].max()) if after.any() else float("nan"),
             "x045_peak_time": float(t[after][np.argmax(p45[after])]) if after.any() else float("nan"),
             "deflection_max": float(w.max()), "deflection_max_time": float(t[np.argmax(w)]),
@@ -151,7 +175,9 @@ def main(argv=None) -> int:
               f"({s['status']}, {s['wall_time_s']:.0f} s, {s['n_steps']} steps) keel peak {s['keel_peak'] / 1e6:.1f} MPa "
               f"at {s['keel_peak_time'] * 1e3:.3f} ms, keel mean 0.2-0.8 ms {s['keel_mean_0.2_0.8ms'] / 1e6:.2f} MPa, "
               f"0.8-1.6 ms {s['keel_mean_0.8_1.6ms'] / 1e6:.2f} MPa (Wagner {s['wagner_keel_pressure'] / 1e6:.2f}); "
-              f"x=0.45 peak {s['x045_peak'] / 1e6:.1f} MPa at {s['x045_peak_time'] * 1e3:.3f} ms; deflection max "
+              f"x=0.45 peak {s['x045_peak'] / 1e6:.1f} MPa at {s['x045_peak_time'] * 1e3:.3f} ms "
+              f"({s['x045_peak_filtered'] / 1e6:.1f} MPa filtered); deflection at 1.0/1.5/2.0/2.5 ms "
+              + "/".join(f"{s[f'deflection_{T * 1e3:.1f}ms'] * 1e3:.2f}" for T in DEFLECTION_TIMES) + " mm, max "
               f"{s['deflection_max'] * 1e3:.3f} mm at {s['deflection_max_time'] * 1e3:.3f} ms, min {s['deflection_min'] * 1e3:.3f} mm, "
               f"end {s['deflection_end'] * 1e3:.3f} mm")
         out.append({"summary": s, "probes": histories(path)})
