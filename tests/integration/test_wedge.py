@@ -192,9 +192,7 @@ def _dry_plate_period(device, scheme, muscl, resolution, shorten=0):
     S, ds = scene.info["free_span"], scene.info["ds"]
     if shorten:
         walls = [replace(w, point=tuple(np.asarray(w.point) + shorten * ds * np.asarray(w.normal))) for w in m.walls]
-        m = Model(x0=m.x0.numpy(), mass=m.mass_host, material=m.material_host, kind=m.kind_host,
-                  v_prescribed=m.v_prescribed.numpy(), materials=m.material_list, dx=m.dx, h=m.h, walls=walls,
-                  ghost_capacity=m.ghost_capacity, device=device)
+        m = m.replaced(walls=walls)
     x0 = m.x0.numpy().astype(np.float64)
     s = ((x0 - np.array([0.0, 0.1 * m.dx])) @ t) / S
     k = 4.730040745  # first root of cos k cosh k = 1

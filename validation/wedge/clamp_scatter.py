@@ -28,7 +28,6 @@ import warpsph
 from warpsph.scenes.wedge import build_wedge
 from warpsph.schemes import get_scheme
 from warpsph.schemes.base import FORMULATIONS
-from warpsph.sim.model import Model
 from warpsph.solver import Solver
 
 WEDGE = Path(__file__).resolve().parents[2] / "cases" / "wedge.toml"
@@ -44,9 +43,7 @@ def clamp_scatter(resolution: int, pressure: float, time: float, scheme: str, mu
     t = np.array([math.cos(beta), math.sin(beta)])
     n = np.array([-t[1], t[0]])
     f = pressure / (case["material.density"] * case["geometry.thickness"])
-    loaded = Model(x0=m.x0.numpy(), mass=m.mass_host, material=m.material_host, kind=m.kind_host,
-                   v_prescribed=m.v_prescribed.numpy(), materials=m.material_list, dx=m.dx, h=m.h, walls=m.walls,
-                   ghost_capacity=m.ghost_capacity, body_force=tuple(f * n), device=device)
+    loaded = m.replaced(body_force=tuple(f * n))
     s = case.data["solver"]
     solver = Solver(loaded, get_scheme(scheme, muscl, s["gradient"], s["momentum"]), integrator=s["integrator"],
                     cfl=s["cfl"], bounds=scene.bounds, artificial_stress=artificial_stress)

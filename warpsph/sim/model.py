@@ -250,11 +250,22 @@ class Model:
         order = np.asarray(order)
         if order.shape != (self.n_real,) or not np.array_equal(np.sort(order), np.arange(self.n_real)):
             raise ValueError(f"permuted: order must be a permutation of range({self.n_real})")
-        m = Model(x0=self.x0.numpy()[order], mass=self.mass_host[order], material=self.material_host[order],
-                  kind=self.kind_host[order], v_prescribed=self.v_prescribed.numpy()[order], materials=self.material_list,
-                  dx=self.dx, h=self.h, walls=self.walls, ghost_capacity=self.ghost_capacity,
-                  body_force=self.body_force, device=self.device, dim=self.dim)
+        m = self.replaced(x0=self.x0.numpy()[order], mass=self.mass_host[order], material=self.material_host[order],
+                          kind=self.kind_host[order], v_prescribed=self.v_prescribed.numpy()[order])
         m.ids = self.ids[order]
+        return m
+
+    def replaced(self, **changes) -> "Model":
+        """The same model with some of its constructor's arguments changed (``walls``, ``body_force``, ...), on
+        its device unless ``device`` is given; each particle keeps its id (unless the arrays change order:
+        `permuted`)."""
+        args = dict(x0=self.x0.numpy(), mass=self.mass_host, material=self.material_host, kind=self.kind_host,
+                    v_prescribed=self.v_prescribed.numpy(), materials=self.material_list, dx=self.dx, h=self.h,
+                    walls=self.walls, ghost_capacity=self.ghost_capacity, body_force=self.body_force,
+                    device=self.device, dim=self.dim)
+        args.update(changes)
+        m = Model(**args)
+        m.ids = self.ids.copy()
         return m
 
     @property
